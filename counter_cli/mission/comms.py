@@ -77,10 +77,28 @@ class Comms:
         self.log: list[Message] = []
         self._queue: list[tuple[float, int, Message]] = []
         self._next_id = 1
+        self._hops: dict[tuple[str, str], bool] | None = None  # see moved()
+
+    def moved(self) -> None:
+        """Positions or live nodes changed: forget the hop answers given so far, and keep new
+        ones until the next call. Until the first call nothing is kept (every hop_ok looks
+        afresh); the mission loop calls it whenever it moves or revives or ends a node."""
+        self._hops = {}
 
     # --- geometry ---------------------------------------------------------------------------
     def hop_ok(self, a: str, b: str) -> bool:
-        """Whether a direct hop a -> b is possible now (link, range, line of sight)."""
+        """Whether a direct hop a -> b is possible now (link, range, line of sight).
+
+        After :meth:`moved`, answers are kept until its next call: a step sends many
+        messages over the same few hops."""
+        if self._hops is None:
+            return self._hop_now(a, b)
+        ok = self._hops.get((a, b))
+        if ok is None:
+            ok = self._hops[(a, b)] = self._hop_now(a, b)
+        return ok
+
+    def _hop_now(self, a: str, b: str) -> bool:
         if a not in self.alive or b not in self.alive:
             return False
         link = self.spec.link(self.kinds[a], self.kinds[b])

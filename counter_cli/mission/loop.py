@@ -50,9 +50,10 @@ from counter_cli.sensors.resolution import resolution_grades
 from counter_cli.sensors.visibility import target_points_enu, visibility
 from counter_cli.targets.model import TargetSet
 from counter_cli.vehicles.aircraft import Fleet
-from counter_cli.vehicles.control_common import Commands, flight_vars
+from counter_cli.vehicles.control_common import Commands
 from counter_cli.vehicles.fly import Simulation
 from counter_cli.vehicles.guidance import line_course, loiter_course
+from counter_cli.vehicles.rigid_body import AIR_VT
 from counter_cli.vehicles.trim import state_for, trim_level
 from counter_cli.vehicles.vehicle_file import Vehicle
 
@@ -167,10 +168,12 @@ class MissionLoop:
         # needs the MAV over the same road when it sees the target).
         self.road_dir: list[float | None] = []
         self.road_foot = self.txy.copy()
+        self.target_road = (None if roads is None
+                            else roads.road_at(self.txy[:, 0], self.txy[:, 1]))
         for j in range(nt):
             axis = None
             if roads is not None:
-                k = int(roads.road_at(self.txy[j:j + 1, 0], self.txy[j:j + 1, 1])[0])
+                k = int(self.target_road[j])
                 if k >= 0:
                     axis = road_axis(road_geoms[k], self.txy[j])
             self.road_dir.append(None if axis is None else axis[0])
@@ -310,44 +313,54 @@ class MissionLoop:
         speed = np.array([a.spec.speed_m_s for a in self.agents])
         course = np.arctan2(y[:, 3], y[:, 4])
         rate = np.zeros(n)
-        gains = [a.airframe.guidance for a in self.agents]
+        orbit, line = [], []
         for a in self.agents:
             if self.phase[a.row] != FLYING:
                 continue
             r = a.route
-            g = gains[a.row]
-            p = pos[a.row:a.row + 1]
-            if r is None or len(r.wp) < 2 or r.done:
-                centre = (r.wp[-1] if r is not None else pos[a.row]).reshape(1, 3)
-                if r is None:
-                    a.route = Route(pos[a.row].copy()[None, :], done=True)
-                rad = max(g["loiter_radius_m"], a.spec.turn_radius_m)
-                course[a.row] = loiter_course(p, centre, np.array([rad]),
-                                              np.array([g["orbit_gain"]]), np.array([1.0]))[0]
-                vg = float(np.hypot(y[a.row, 3], y[a.row, 4]))
-                rate[a.row] = vg / rad
-                alt[a.row] = centre[0, 2]
-                continue
-            k = len(r.wp)
-            for _ in range(k):
-                s, e = r.wp[(r.leg - 1) % k], r.wp[r.leg % k]
-                c, _x, along = line_course(p, s[None, :], e[None, :],
-                                           np.array([g["path_gain_per_m"]]),
-                                           np.radians([g["course_approach_deg"]]))
-                if along[0] < 1.0:
-                    break
+            if r is None:
+                a.route = r = Route(pos[a.row].copy()[None, :], done=True)
+            (orbit if len(r.wp) < 2 or r.done else line).append(a)
+        # Lines, all vehicles in one call per round: a vehicle past the end of its leg
+        # (along-track fraction >= 1) switches to the next and is evaluated again.
+        todo = line
+        for _ in range(max((len(a.route.wp) for a in line), default=0)):
+            if not todo:
+                break
+            g = [a.airframe.guidance for a in todo]
+            rows = np.array([a.row for a in todo])
+            k = [len(a.route.wp) for a in todo]
+            s = np.array([a.route.wp[(a.route.leg - 1) % len(a.route.wp)] for a in todo])
+            e = np.array([a.route.wp[a.route.leg % len(a.route.wp)] for a in todo])
+            c, _x, along = line_course(pos[rows], s, e,
+                                       np.array([gg["path_gain_per_m"] for gg in g]),
+                                       np.radians([gg["course_approach_deg"] for gg in g]))
+            again = []
+            for i, a in enumerate(todo):
+                r = a.route
+                if along[i] < 1.0:
+                    course[a.row] = c[i]
+                    alt[a.row] = e[i, 2]
+                    continue
                 if r.cyclic:
-                    r.leg = (r.leg + 1) % k  # leg 0 flies from the last waypoint to the first
-                elif r.leg + 1 < k:
+                    r.leg = (r.leg + 1) % k[i]  # leg 0 flies from the last waypoint to the first
+                elif r.leg + 1 < k[i]:
                     r.leg += 1
                 else:
                     r.done = True
-                    break
-            if r.done:
-                alt[a.row] = r.wp[-1, 2]
-                continue
-            course[a.row] = c[0]
-            alt[a.row] = e[2]
+                    alt[a.row] = r.wp[-1, 2]  # the orbit about the last point starts next step
+                    continue
+                again.append(a)
+            todo = again
+        if orbit:
+            rows = np.array([a.row for a in orbit])
+            centre = np.array([a.route.wp[-1] for a in orbit])
+            rad = np.array([max(a.airframe.guidance["loiter_radius_m"], a.spec.turn_radius_m)
+                            for a in orbit])
+            gain = np.array([a.airframe.guidance["orbit_gain"] for a in orbit])
+            course[rows] = loiter_course(pos[rows], centre, rad, gain, np.ones(len(orbit)))
+            rate[rows] = np.hypot(y[rows, 3], y[rows, 4]) / rad
+            alt[rows] = centre[:, 2]
         return Commands(alt, course, speed, np.zeros(n), rate)
 
     # --- the step -------------------------------------------------------------------------
@@ -429,6 +442,7 @@ class MissionLoop:
         self.sim.y[a.row, 3:6] = self.prev_vel[a.row]
         self.sim.y[a.row, 10:13] = 0.0
         self.comms.alive.discard(a.id)
+        self.comms.moved()
         x, y, z = (float(v) for v in self.sim.y[a.row, :3])
         self.event(name, a.id, a.task.target if a.task else None, x_m=round(x, 3),
                    y_m=round(y, 3), z_m=round(z, 3), **extra)
@@ -441,6 +455,7 @@ class MissionLoop:
         c.relays = [a.id for a in self.agents if a.has("relay") and self.phase[a.row] == FLYING]
         # A stowed vehicle talks to its carrier by wire: it has no radio node of its own.
         c.alive = {"ground"} | {a.id for a in self.agents if self.phase[a.row] == FLYING}
+        c.moved()
         if self.t + 1e-9 >= self.next_link_s:
             self.next_link_s = self.t + 1.0
             for a in self.agents:
@@ -545,8 +560,8 @@ class MissionLoop:
     def _sense(self) -> None:
         y = self.sim.y
         q = frames.quat_ned_from_frd(y[:, 6:10])
-        fv = flight_vars(y, self.sim.air())
-        heading = np.mod(np.degrees(fv.yaw), 360.0)
+        yaw, _pitch, _roll = frames.euler321_from_quat(q)
+        heading = np.mod(np.degrees(yaw), 360.0)
         self.footprints = np.full((len(self.agents), 4, 2), np.nan)
         self.sensor_on = np.zeros(len(self.agents), bool)
         nt = len(self.targets)
@@ -560,15 +575,18 @@ class MissionLoop:
             rows = np.array([a.row for a in group])
             sensor = group[0].sensor
             vis = visibility(sensor, y[rows, :3], q[rows], self.txy, roads=self.roads,
-                             los=self.los)
+                             los=self.los, target_road=self.target_road)
             fp = vis.footprint
             if fp.kind == "trapezoid":
                 self.footprints[rows] = np.where(fp.on[:, None, None], fp.boundary(), np.nan)
             self.sensor_on[rows] = fp.on
-            aim = target_points_enu(self.txy, sensor.identification.target_height_m)
-            _cyc, can_detect, can_ident = resolution_grades(
-                sensor.camera, sensor.identification, fp.camera_enu_m, aim,
-                self.targets.length_m, self.targets.width_m)
+            if vis.visible.any():
+                aim = target_points_enu(self.txy, sensor.identification.target_height_m)
+                _cyc, can_detect, can_ident = resolution_grades(
+                    sensor.camera, sensor.identification, fp.camera_enu_m, aim,
+                    self.targets.length_m, self.targets.width_m)
+            else:  # nothing in view: the grades are never read
+                can_detect = can_ident = np.zeros_like(vis.visible)
             for k, a in enumerate(group):
                 seen = vis.visible[k]
                 if a.has("search"):
@@ -1018,13 +1036,15 @@ class MissionLoop:
         v.t_launch_s = self.t
         self.prev_pos[v.row] = y[:3]
         self.comms.alive.add(v.id)
+        self.comms.moved()
         self.event("released", v.id, None, by=carrier.id, x_m=round(float(y[0]), 3),
                    y_m=round(float(y[1]), 3), z_m=round(float(y[2]), 3))
 
     # --- logging --------------------------------------------------------------------------
     def record(self) -> None:
         y = self.sim.y.copy()  # the simulation integrates in place: log copies, not views
-        fv = flight_vars(y, self.sim.air())
+        yaw, pitch, roll = frames.euler321_from_quat(frames.quat_ned_from_frd(y[:, 6:10]))
+        airspeed = self.sim.air()[:, AIR_VT]
         n = len(self.agents)
         batt = np.array([1.0 if self.phase[a.row] == STOWED else
                          max(0.0, 1.0 - (self.t - a.t_launch_s) / a.spec.endurance_s)
@@ -1032,9 +1052,9 @@ class MissionLoop:
         fp = getattr(self, "footprints", np.full((n, 4, 2), np.nan))
         on = getattr(self, "sensor_on", np.zeros(n, bool))
         self.log.append(
-            self.t, x_m=y[:, 0], y_m=y[:, 1], z_m=y[:, 2], roll_deg=np.degrees(fv.roll),
-            pitch_deg=np.degrees(fv.pitch), heading_deg=np.mod(np.degrees(fv.yaw), 360.0),
-            airspeed_mps=np.where(self.phase == FLYING, fv.airspeed, 0.0), battery_frac=batt,
+            self.t, x_m=y[:, 0], y_m=y[:, 1], z_m=y[:, 2], roll_deg=np.degrees(roll),
+            pitch_deg=np.degrees(pitch), heading_deg=np.mod(np.degrees(yaw), 360.0),
+            airspeed_mps=np.where(self.phase == FLYING, airspeed, 0.0), battery_frac=batt,
             phase=self.phase.astype(np.int8), sensor_on=on.astype(np.uint8), footprint_xy_m=fp,
             target_state=self.beliefs.of("ground").astype(np.int8),
             target_atr=self.atr_best.copy())

@@ -14,7 +14,8 @@ from counter_cli.roads.lookup import RoadIndex
 
 
 def same_road_visible(
-    index: RoadIndex, vehicle_xy: np.ndarray, target_xy: np.ndarray
+    index: RoadIndex, vehicle_xy: np.ndarray, target_xy: np.ndarray,
+    target_road: np.ndarray | None = None,
 ) -> np.ndarray:
     """Which vehicle-target pairs the same-road rule allows.
 
@@ -22,6 +23,8 @@ def same_road_visible(
         index: the road lookup.
         vehicle_xy: (n, 2) vehicle positions, ENU metres (x east, y north; altitude ignored).
         target_xy: (m, 2) target positions, ENU metres.
+        target_road: (m,) the targets' road indices (-1 off road) when the caller already
+            has them (targets that do not move: a mission looks them up once).
 
     Returns:
         (n, m) bool: ``True`` where the target is off every road, or where the vehicle is over
@@ -30,5 +33,5 @@ def same_road_visible(
     v = np.asarray(vehicle_xy, dtype=np.float64).reshape(-1, 2)
     t = np.asarray(target_xy, dtype=np.float64).reshape(-1, 2)
     v_road = index.road_at(v[:, 0], v[:, 1])
-    t_road = index.road_at(t[:, 0], t[:, 1])
+    t_road = index.road_at(t[:, 0], t[:, 1]) if target_road is None else target_road
     return (t_road == -1)[None, :] | (v_road[:, None] == t_road[None, :])

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from counter_cli.sensors.camera import roll_deg_of
 from counter_cli.sensors.footprint_ellipse import EllipseFootprint, ellipse_footprint
 from counter_cli.sensors.footprint_state_ellipse import (
     StateEllipseFootprint,
@@ -27,7 +26,11 @@ Footprint = EllipseFootprint | TrapezoidFootprint | StateEllipseFootprint
 
 def sensor_on(sensor: Sensor, q_ned_from_frd: np.ndarray) -> np.ndarray:
     """(n,) bool: ``|roll| <= roll_limit_deg`` for attitudes ``(n, 4)``."""
-    return np.abs(roll_deg_of(q_ned_from_frd)) <= sensor.roll_limit_deg
+    q = np.asarray(q_ned_from_frd, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    # The 3-2-1 roll of frames.euler321_from_quat, without the yaw and pitch it also computes.
+    roll_deg = np.degrees(np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
+    return np.abs(roll_deg) <= sensor.roll_limit_deg
 
 
 def compute_footprint(

@@ -11,11 +11,14 @@ z = 0 (counter_cli.sensors.camera). Corner order: far-left, far-right, near-righ
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
+import numba
 import numpy as np
 
-from counter_cli.sensors.camera import camera_pose, ground_points, mount_directions
+from counter_cli.sensors.camera import mount_directions
 from counter_cli.sensors.inside import points_in_polygons
 from counter_cli.sensors.model import Camera
 
@@ -55,17 +58,76 @@ class TrapezoidFootprint:
         return self.corners_enu_m
 
 
+@lru_cache(maxsize=64)
+def _camera_rays(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """Body-FRD corner-ray directions ``(4, 3)`` and the mount offset ``(3,)`` (read-only)."""
+    alpha, beta = corner_angles(camera)
+    dirs = np.ascontiguousarray(mount_directions(alpha, beta, camera.azimuth_deg))
+    offset = np.ascontiguousarray(camera.mount_offset_m, dtype=np.float64).reshape(3)
+    dirs.setflags(write=False)
+    offset.setflags(write=False)
+    return dirs, offset
+
+
+@numba.njit(cache=True, inline="always")
+def _rotate(w, x, y, z, v0, v1, v2):
+    # v' = v + 2 w (u x v) + 2 u x (u x v) for the unit quaternion (w, u): frames.quat_rotate.
+    t0 = 2.0 * (y * v2 - z * v1)
+    t1 = 2.0 * (z * v0 - x * v2)
+    t2 = 2.0 * (x * v1 - y * v0)
+    return (v0 + w * t0 + (y * t2 - z * t1), v1 + w * t1 + (z * t0 - x * t2),
+            v2 + w * t2 + (x * t1 - y * t0))
+
+
+@numba.njit(cache=True)
+def _trapezoid_kernel(pos, q, offset_b, stabilized, dirs_b, max_range, on, corners, hit, cam):
+    """Camera positions, the four corner rays' ground points and the on flags, per vehicle:
+    camera.camera_pose then camera.ground_points in one loop (the same arithmetic)."""
+    for i in range(pos.shape[0]):
+        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        # Camera position: the body-FRD mount offset rotated to NED, then NED -> ENU.
+        n_, e_, d_ = _rotate(w, x, y, z, offset_b[0], offset_b[1], offset_b[2])
+        cx, cy, cz = pos[i, 0] + e_, pos[i, 1] + n_, pos[i, 2] - d_
+        cam[i, 0], cam[i, 1], cam[i, 2] = cx, cy, cz
+        if stabilized:  # a level-holding gimbal: the rays turn with the heading only
+            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            w, x, y, z = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
+        for k in range(dirs_b.shape[0]):
+            n_, e_, d_ = _rotate(w, x, y, z, dirs_b[k, 0], dirs_b[k, 1], dirs_b[k, 2])
+            norm = math.sqrt(e_ * e_ + n_ * n_ + d_ * d_)
+            de, dn, du = e_ / norm, n_ / norm, -d_ / norm
+            down = -du
+            t = cz / down if down > 0.0 else math.inf
+            ok = t <= max_range and t >= 0.0
+            if not ok:
+                t = max_range
+            hit[i, k] = ok
+            corners[i, k, 0] = cx + t * de
+            corners[i, k, 1] = cy + t * dn
+        on[i] = on[i] and cz > 0.0
+
+
 def trapezoid_footprint(
     camera: Camera, pos_enu_m: np.ndarray, q_ned_from_frd: np.ndarray, on: np.ndarray,
     max_range_m: float,
 ) -> TrapezoidFootprint:
-    """Trapezoids for n poses: ``pos_enu_m (n, 3)``, ``q_ned_from_frd (n, 4)``, ``on (n,)``."""
-    cam, q_point = camera_pose(pos_enu_m, q_ned_from_frd, camera.mount_offset_m,
-                               camera.stabilized)
-    alpha, beta = corner_angles(camera)
-    xy, hit = ground_points(cam, q_point, mount_directions(alpha, beta, camera.azimuth_deg),
-                            max_range_m)
-    return TrapezoidFootprint(xy, hit, cam, np.asarray(on, dtype=bool) & (cam[:, 2] > 0.0))
+    """Trapezoids for n poses: ``pos_enu_m (n, 3)``, ``q_ned_from_frd (n, 4)``, ``on (n,)``.
+
+    The rays of :func:`~counter_cli.sensors.camera.ground_points` from the pose of
+    :func:`~counter_cli.sensors.camera.camera_pose`, in one compiled loop (the mission asks
+    every 0.1 s for a handful of vehicles, where numpy's per-call overhead dominates).
+    """
+    pos = np.ascontiguousarray(pos_enu_m, dtype=np.float64).reshape(-1, 3)
+    q = np.ascontiguousarray(q_ned_from_frd, dtype=np.float64).reshape(-1, 4)
+    n = len(pos)
+    dirs, offset = _camera_rays(camera)
+    on_out = np.array(np.broadcast_to(on, (n,)), dtype=np.bool_)
+    corners = np.empty((n, 4, 2))
+    hit = np.empty((n, 4), dtype=np.bool_)
+    cam = np.empty((n, 3))
+    _trapezoid_kernel(pos, q, offset, bool(camera.stabilized), dirs, float(max_range_m), on_out,
+                      corners, hit, cam)
+    return TrapezoidFootprint(corners, hit, cam, on_out)
 
 
 def closed_form_corners(

@@ -131,6 +131,41 @@ def _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, t
         out[r] = blocked
 
 
+@numba.njit(cache=True)
+def _above_roofs(org, end, grid, cell_top, out):
+    # out[r] = True when the whole segment is higher than every building whose box shares a
+    # grid cell with the segment's x-y bounding box: no building can be in the way. Segments
+    # leaving the grid are above nothing there, so only the cells inside count.
+    x0, y0, cell = grid[0], grid[1], grid[2]
+    nx, ny = int(grid[3]), int(grid[4])
+    for r in range(org.shape[0]):
+        ox, oy, ex, ey = org[r, 0], org[r, 1], end[r, 0], end[r, 1]
+        zmin = min(org[r, 2], end[r, 2])
+        i0 = max(int(np.floor((min(ox, ex) - x0) / cell)), 0)
+        i1 = min(int(np.floor((max(ox, ex) - x0) / cell)), nx - 1)
+        j0 = max(int(np.floor((min(oy, ey) - y0) / cell)), 0)
+        j1 = min(int(np.floor((max(oy, ey) - y0) / cell)), ny - 1)
+        clear = True
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                if cell_top[j * nx + i] >= zmin:
+                    clear = False
+                    break
+            if not clear:
+                break
+        out[r] = clear
+
+
+def _cell_tops(box: np.ndarray, grid: np.ndarray, cell_start: np.ndarray,
+               cell_items: np.ndarray) -> np.ndarray:
+    """Highest building-box top (m) listed in each grid cell; -inf for empty cells."""
+    top = np.full(len(cell_start) - 1, -np.inf)
+    counts = np.diff(cell_start)
+    cells = np.repeat(np.arange(len(top)), counts)
+    np.maximum.at(top, cells, box[cell_items, 5])
+    return top
+
+
 def _building_grid(box: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A uniform x-y grid over building boxes ``(b, 6)``: (grid params, cell starts, items)."""
     lo = box[:, :2].min(axis=0)
@@ -199,6 +234,7 @@ class LineOfSight:
         self.n_triangles = len(self._tri)
         if self.n_triangles:
             self._grid = _building_grid(self._box)
+            self._cell_top = _cell_tops(self._box, *self._grid)
         self._embree = None
         if backend == "embree" and self.n_triangles:
             from embreex import rtcore_scene
@@ -224,12 +260,22 @@ class LineOfSight:
             raise ValueError(f"{len(org)} origins but {len(end)} end points")
         if self.n_triangles == 0 or len(org) == 0:
             return np.ones(len(org), dtype=bool)
+        # Most segments a mission asks about (vehicles flying above the roofs) pass over
+        # every building near them: settle those from the grid's roof heights, cast the rest.
+        vis = np.empty(len(org), dtype=np.bool_)
+        _above_roofs(org, end, self._grid[0], self._cell_top, vis)
+        if vis.all():
+            return vis
+        rest = np.flatnonzero(~vis)
+        org, end = org[rest], end[rest]
         if self._embree is None:
             blocked = np.zeros(len(org), dtype=np.bool_)
             _segments_blocked(org, end, self._tri, self._box, self._start, *self._grid,
                               self.tol_m, blocked)
-            return ~blocked
-        return self._visible_embree(org, end)
+            vis[rest] = ~blocked
+        else:
+            vis[rest] = self._visible_embree(org, end)
+        return vis
 
     def _visible_embree(self, org: np.ndarray, end: np.ndarray) -> np.ndarray:
         # An occlusion query limited to the segment: rays start tol past the origin and stop
@@ -262,7 +308,9 @@ class LineOfSight:
         tgt = np.asarray(target_enu_m, dtype=np.float64).reshape(-1, 3)
         if mask is None:
             mask = np.ones((len(cam), len(tgt)), dtype=bool)
-        i, j = np.nonzero(mask)
         out = np.zeros((len(cam), len(tgt)), dtype=bool)
+        if not mask.any():
+            return out
+        i, j = np.nonzero(mask)
         out[i, j] = self.visible_segments(cam[i], tgt[j])
         return out

@@ -67,6 +67,7 @@ def visibility(
     *,
     roads: RoadIndex | None = None,
     los: LineOfSight | None = None,
+    target_road: np.ndarray | None = None,
 ) -> Visibility:
     """Which of m targets each of n vehicles carrying ``sensor`` sees.
 
@@ -77,6 +78,7 @@ def visibility(
         target_xy: (m, 2) target ground positions, ENU metres.
         roads: the road lookup, needed by "road-rule" and "both".
         los: the building scene, needed by "line-of-sight" and "both".
+        target_road: (m,) the targets' road indices in ``roads`` if already known.
 
     Raises:
         ParameterError: a test the sensor asks for has no data (no roads / no buildings).
@@ -91,7 +93,7 @@ def visibility(
         if roads is None:
             raise ParameterError(f"sensor {sensor.name!r} uses the road rule but no roads were "
                                  "given", sensor.path or None)
-        road_ok = same_road_visible(roads, pos[:, :2], tgt)
+        road_ok = same_road_visible(roads, pos[:, :2], tgt, target_road)
         ok = ok & road_ok
     los_ok = np.ones_like(inside)
     if sensor.uses_line_of_sight:

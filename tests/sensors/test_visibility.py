@@ -193,3 +193,26 @@ def test_numba_backend_equals_brute_force_including_segments_leaving_the_city():
     want = ~_brute_force_blocked(org, tgt, tris)
     assert 0.05 < want.mean() < 0.95
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("backend", ["numba", "embree"])
+def test_segments_near_the_roofs_equal_brute_force(backend):
+    # Short flight-step segments around roof height: the roof-height shortcut settles those
+    # above every nearby roof, the rest are cast; together they must equal the brute force.
+    if backend == "embree" and not embree_available():
+        pytest.skip("embreex not installed")
+    city = scene()
+    tris = np.concatenate([b.vertices_enu_m[b.faces] for b in city.buildings])
+    top = max(b.roof_m for b in city.buildings)
+    rng = np.random.default_rng(11)
+    n = 4000
+    org = np.column_stack([rng.uniform(-60, 60, n), rng.uniform(-15, 15, n),
+                           rng.uniform(0.5, top + 10.0, n)])
+    end = org + rng.normal(0.0, 8.0, (n, 3))
+    got = LineOfSight(city, backend=backend).visible_segments(org, end)
+    want = ~_brute_force_blocked(org, end, tris)
+    assert 0.03 < (~want).mean() < 0.9
+    assert (got != want).sum() <= (2 if backend == "embree" else 0)
+    high = org.copy()
+    high[:, 2] = top + 1.0
+    assert LineOfSight(city, backend=backend).visible_segments(high, high + [5.0, 0, 0]).all()
