@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from counter_cli.errors import InputError
 from counter_cli.mission import runfiles as rf
 from counter_cli.mission.stage import run_mission
 
@@ -152,7 +151,7 @@ def test_battery_out_ends_a_mav(world, tmp_path):
     assert traj["battery_frac"][-1, 1] == 0.0
 
 
-def test_targets_from_another_city_are_refused_with_no_run_folder(world, tmp_path):
+def test_targets_from_another_city_are_refused_with_no_run_folder(world, tmp_path, counter):
     from counter_cli.city.stage import import_city
     from counter_cli.roads.stage import group_roads
 
@@ -166,12 +165,14 @@ def test_targets_from_another_city_are_refused_with_no_run_folder(world, tmp_pat
     import_city(source=obj, output=tmp_path / "tiny.glb", units="m", up="z")
     group_roads(city=tmp_path / "tiny.glb", output=tmp_path / "tiny_roads.geojson")
     out = tmp_path / "run"
-    with pytest.raises(InputError, match="another city") as exc:
-        run_mission(mission=mission(tmp_path), city=tmp_path / "tiny.glb",
-                    roads=tmp_path / "tiny_roads.geojson", targets=world / "targets.geojson",
-                    output=out, recording=False)
-    assert exc.value.path == str(world / "targets.geojson")
-    assert not out.exists()
+    r = counter("mission", "run", mission(tmp_path), "--city", tmp_path / "tiny.glb",
+                "--roads", tmp_path / "tiny_roads.geojson", "--targets",
+                world / "targets.geojson", "-o", out, "--no-recording")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(world / "targets.geojson") in lines[0]
+    assert "another city" in lines[0]
+    assert not out.exists() and list(tmp_path.glob("run*")) == []
 
 
 def test_summary_is_json_with_the_promised_keys(identified):
