@@ -181,7 +181,8 @@ class MissionLoop:
                 self.road_foot[j] = axis[1]
         self._build_team()
         self.beliefs = Beliefs([a.id for a in self.agents] + ["ground"], nt)
-        self.estimate = {a.id: {} for a in self.agents}  # agent -> target -> (2,) estimate
+        # agent -> target -> (3,) estimate: x, y (ENU m) and the target's heading (deg)
+        self.estimate = {a.id: {} for a in self.agents}
         # processor -> target -> {(looker, look number): (value, heading_deg)}
         self.look_store: dict[str, dict[int, dict[tuple[str, int], tuple[float, float]]]] = {
             a.id: {} for a in self.agents}
@@ -608,12 +609,15 @@ class MissionLoop:
             j = int(j)
             if st[j] != 0:
                 continue
-            est = self.txy[j] + self.rng["designation"].normal(
-                0.0, self.m.identification.designation_sigma_m, 2)
+            ident = self.m.identification
+            err_xy = self.rng["designation"].normal(0.0, ident.designation_sigma_m, 2)
+            err_h = self.rng["designation"].normal(0.0, ident.designation_heading_sigma_deg)
+            est = np.array([*(self.txy[j] + err_xy),
+                            float(np.mod(self.targets.heading_deg[j] + err_h, 360.0))])
             self.estimate[a.id][j] = est
             self.beliefs.adopt(a.id, j, int(self.beliefs.epoch[self.beliefs.row[a.id], j]), 1)
             self.event("designated", a.id, j, x_m=round(float(est[0]), 3),
-                       y_m=round(float(est[1]), 3))
+                       y_m=round(float(est[1]), 3), heading_deg=round(float(est[2]), 3))
             r = self.beliefs.row[a.id]
             self.send(a, "all", "designation",
                       {"target": self.targets.ids[j], "epoch": int(self.beliefs.epoch[r, j]),
@@ -698,9 +702,19 @@ class MissionLoop:
         return int(np.searchsorted(cdf, u, side="right")) + 1
 
     # --- behaviours -----------------------------------------------------------------------
-    def _target_estimate(self, a: Agent, j: int) -> np.ndarray:
+    def _full_estimate(self, a: Agent, j: int) -> np.ndarray:
+        """``(3,)`` what ``a`` believes of target j: x, y (ENU m), heading (deg). A vehicle
+        that never received an estimate (only in hand-made tests) takes the truth."""
         est = self.estimate[a.id].get(j)
-        return self.txy[j] if est is None else est
+        if est is None:
+            return np.array([*self.txy[j], float(self.targets.heading_deg[j])])
+        return est
+
+    def _target_estimate(self, a: Agent, j: int) -> np.ndarray:
+        return self._full_estimate(a, j)[:2]
+
+    def _heading_estimate(self, a: Agent, j: int) -> float:
+        return float(self._full_estimate(a, j)[2])
 
     def _aim_point(self, a: Agent, j: int) -> np.ndarray:
         """Where a look pass goes through: the estimate, moved onto the road's centre line
@@ -748,16 +762,16 @@ class MissionLoop:
         own = [x for x in own if x[0] > 0]
         vals_all = [x[0] for x in own] + [0.0] * len(task.tried)
         heads = [x[1] for x in own] + task.tried
-        cands = bh.candidate_headings(float(self.targets.heading_deg[j]),
-                                      float(self.targets.length_m[j]),
+        h_est = self._heading_estimate(a, j)
+        cands = bh.candidate_headings(h_est, float(self.targets.length_m[j]),
                                       float(self.targets.width_m[j]), self.road_dir[j])
         if task.kind == "verify":
             cands = np.concatenate([cands, np.mod(cands + 45.0, 360.0)])
         y = self.sim.y[a.row]
         course = float(np.degrees(np.arctan2(y[3], y[4])))
-        # MultiUAV2 plans re-looks from the estimated type and pose; we take the estimate to be
-        # right (the target's true pose and size) -- see docs/mission.md, Limits.
-        h = bh.choose_look_heading(cands, vals_all, heads, float(self.targets.heading_deg[j]),
+        # MultiUAV2 plans re-looks from the estimated pose (and type): here the designation's
+        # position and heading estimate; the size is the true one (docs/mission.md, Limits).
+        h = bh.choose_look_heading(cands, vals_all, heads, h_est,
                                    float(self.targets.length_m[j]), float(self.targets.width_m[j]),
                                    self.m.planning.relook_sep_deg, course,
                                    usable=lambda hh: self._pass_usable(a, j, hh))
@@ -893,11 +907,10 @@ class MissionLoop:
 
     # --- planning -------------------------------------------------------------------------
     def _eta(self, pos_xy, course_deg: float, spec: VehicleSpec, j: int, est,
-             kind: str) -> float:
+             heading_deg: float, kind: str) -> float:
         if kind == "attack":
             return float(np.hypot(*(np.asarray(est) - pos_xy))) / spec.speed_m_s
-        cands = bh.candidate_headings(float(self.targets.heading_deg[j]),
-                                      float(self.targets.length_m[j]),
+        cands = bh.candidate_headings(heading_deg, float(self.targets.length_m[j]),
                                       float(self.targets.width_m[j]), self.road_dir[j])
         best = min(path_to_standoff(pos_xy, course_deg, est, float(h), spec.look_in_m,
                                     spec.turn_radius_m).length_m for h in cands)
@@ -961,7 +974,8 @@ class MissionLoop:
             for k, (j, kind) in enumerate(tasks):
                 if kind not in v.spec.roles or (v.row, j) in p.failed:
                     continue
-                eta[i, k] = self._eta(pos, course, v.spec, j, self._target_estimate(p, j), kind)
+                eta[i, k] = self._eta(pos, course, v.spec, j, self._target_estimate(p, j),
+                                      self._heading_estimate(p, j), kind)
         value = np.array([self._task_value(j, kind) for j, kind in tasks])
         if m.assignment == "optimal":
             assign = asg.optimal(asg.benefits(eta, value, m.planning.value_time_s))
@@ -1013,13 +1027,12 @@ class MissionLoop:
             return
         if self.phase[v.row] == STOWED:
             self._release(v, p)
-            est = self._target_estimate(p, j)
-            self.estimate[v.id][j] = np.asarray(est, float)
+            self.estimate[v.id][j] = self._full_estimate(p, j)
             self.beliefs.adopt(v.id, j, int(self.beliefs.epoch[r, j]),
                                int(self.beliefs.state[r, j]))
             self._start_task(v, Task(j, kind))
             return
-        est = self._target_estimate(p, j)
+        est = self._full_estimate(p, j)
         self.send(p, v.id, "task", {"target": self.targets.ids[j], "kind": kind,
                                     "epoch": int(self.beliefs.epoch[r, j]),
                                     "state": self.machine.states[self.beliefs.state[r, j]],

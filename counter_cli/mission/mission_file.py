@@ -11,7 +11,8 @@ A mission is TOML (format ``counter.mission``, ``schema_version = 1`` first)::
     [timing]   major_step_s = 0.1, dynamics_step_s = 0.01, duration_s = 600.0
     [search]   pattern = "serpentine", area_m = [xmin, ymin, xmax, ymax], spacing_m, ...
     [planning] value_time_s, replan_s, auction_eps, max_looks, relook_sep_deg, ...
-    [identification]  threshold = 0.9, designation_sigma_m, confusion = [[...]]
+    [identification]  threshold = 0.9, designation_sigma_m, designation_heading_sigma_deg,
+                      confusion = [[...]]
     [attack]   kill_probability, bda_error_probability   (wide-area search)
     [comms]    loss_probability, line_of_sight, relay, ground_station_enu_m,
                type_latency_s = {...}, links = {"ground-suav" = {range_m, latency_s}, ...}
@@ -117,6 +118,7 @@ class Planning:
 class IdentificationSpec:
     threshold: float = 0.9
     designation_sigma_m: float = 3.0
+    designation_heading_sigma_deg: float = 10.0
     confusion: tuple[tuple[float, ...], ...] | None = None
 
 
@@ -398,7 +400,8 @@ def parse_mission(doc: dict[str, Any], path: str | os.PathLike[str]) -> Mission:
                              positive=True),
     )
     i = c.table(doc.get("identification"), "identification",
-                {"threshold", "designation_sigma_m", "confusion"})
+                {"threshold", "designation_sigma_m", "designation_heading_sigma_deg",
+                 "confusion"})
     conf = i.get("confusion")
     if conf is not None:
         arr = np.asarray(conf, dtype=float) if isinstance(conf, list) else np.zeros((0,))
@@ -409,6 +412,8 @@ def parse_mission(doc: dict[str, Any], path: str | os.PathLike[str]) -> Mission:
         conf = tuple(tuple(float(x) for x in row) for row in arr)
     ident = IdentificationSpec(c.num(i, "threshold", "[identification]", 0.9, lo=0.0, hi=1.0),
                                c.num(i, "designation_sigma_m", "[identification]", 3.0, lo=0.0),
+                               c.num(i, "designation_heading_sigma_deg", "[identification]",
+                                     10.0, lo=0.0, hi=180.0),
                                conf)
     a = c.table(doc.get("attack"), "attack", {"kill_probability", "bda_error_probability",
                                               "hit_radius_m"})
