@@ -9,7 +9,15 @@ import pytest
 from scipy.interpolate import RegularGridInterpolator
 
 from counter_cli.errors import ParameterError
-from counter_cli.wind.field import GridWind, NoWind, UniformWind, WindField
+from counter_cli.wind.field import (
+    PARALLEL_MIN_POINTS,
+    GridWind,
+    NoWind,
+    UniformWind,
+    WindField,
+    _grid_kernel,
+    _grid_kernel_threaded,
+)
 from counter_cli.wind.grid import WindGrid, uniform_coords
 from counter_cli.wind.profile import BackgroundProfile
 
@@ -90,6 +98,55 @@ def test_below_ground_is_still_and_nan_propagates():
                                [0.0, 6.0, np.nan]]))
     assert np.array_equal(out[:2], np.zeros((2, 3)))
     assert np.isnan(out[2:]).all()
+
+
+def _mixed_points(rng, n):
+    """Points inside the box, outside it (within and beyond the blend), below ground, NaN."""
+    pos = rng.uniform([-40.0, -20.0, -5.0], [40.0, 35.0, 30.0], (n, 3))
+    pos[::7, 2] = -rng.uniform(0.0, 3.0, len(pos[::7]))  # below ground
+    pos[3::11] = rng.uniform([-10.0, 5.0, 0.0], [2.0, 12.5, 4.0], (len(pos[3::11]), 3))
+    pos[5::13, 0] = np.nan
+    pos[6::17, 2] = np.nan
+    return pos
+
+
+def test_threaded_and_serial_kernels_give_the_same_bits():
+    rng = np.random.default_rng(11)
+    g = _grid(lambda xx, yy, zz: [rng.standard_normal(xx.shape) for _ in range(3)])
+    field = GridWind(g, BackgroundProfile("log", 6.0, 10.0, 250.0, roughness_m=0.3), blend_m=8.0)
+    pos = _mixed_points(rng, 5000)
+    outs = []
+    for kernel in (_grid_kernel, _grid_kernel_threaded):
+        out = np.full_like(pos, 123.0)
+        kernel(pos, field._vel, field._geom, field._prof, out)
+        outs.append(out)
+    serial, threaded = outs
+    assert np.array_equal(serial, threaded, equal_nan=True)
+    nan_in = np.isnan(pos).any(axis=1)
+    assert nan_in.any() and np.isnan(threaded[nan_in]).all()
+    assert not np.isnan(threaded[~nan_in]).any()
+    below = ~nan_in & (pos[:, 2] < 0)
+    assert below.any() and np.array_equal(threaded[below], np.zeros((below.sum(), 3)))
+    outside = ~nan_in & ~below & ((pos < g.origin_m) | (pos > [g.x_m[-1], g.y_m[-1], 4.0])).any(1)
+    assert outside.sum() > 1000  # the blend branch is exercised too
+
+
+def test_large_calls_use_the_threaded_path_with_the_same_results():
+    rng = np.random.default_rng(12)
+    g = _grid(lambda xx, yy, zz: [rng.standard_normal(xx.shape) for _ in range(3)])
+    field = GridWind(g, BackgroundProfile("power", 4.0, 10.0, 200.0, 0.25), blend_m=5.0)
+    pos = _mixed_points(rng, PARALLEL_MIN_POINTS + 1)
+    big = field(0.0, pos)  # one call >= PARALLEL_MIN_POINTS: threaded
+    chunks = np.vstack([field(0.0, pos[i : i + 100]) for i in range(0, len(pos), 100)])
+    assert np.array_equal(big, chunks, equal_nan=True)
+    serial_only = GridWind(g, field.background, blend_m=5.0)
+    serial_only.parallel_min_points = 10**9
+    assert np.array_equal(serial_only(0.0, pos), big, equal_nan=True)
+    assert np.array_equal(serial_only.fluid_fraction(pos), field.fluid_fraction(pos),
+                          equal_nan=True)
+    rgi = RegularGridInterpolator((g.z_m, g.y_m, g.x_m), g.velocity_zyx3(), method="linear")
+    inside = rng.uniform(g.origin_m, [g.x_m[-1], g.y_m[-1], g.z_m[-1]], (PARALLEL_MIN_POINTS, 3))
+    np.testing.assert_allclose(field(0.0, inside), rgi(inside[:, ::-1]), rtol=0, atol=1e-6)
 
 
 def test_blend_is_continuous_across_the_boundary_and_reaches_the_background():

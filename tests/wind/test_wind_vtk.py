@@ -136,6 +136,9 @@ def test_bad_vtk_input(tmp_path):
 
 
 # --- a tiny OpenFOAM case, written here in OpenFOAM's ASCII format ---------------------------
+# The real, OpenFOAM-made fixture (tests/fixtures/openfoam_tiny) is tested in
+# test_openfoam_fixture.py (solid mask, --time, .foam file, no U). This hand-written case stays
+# for what a solver's output cannot give: an exactly known (linear) field to compare against.
 
 
 def _foam_header(cls: str, obj: str, loc: str = "") -> str:
@@ -146,8 +149,8 @@ def _foam_header(cls: str, obj: str, loc: str = "") -> str:
     )
 
 
-def write_foam_case(root: Path, n=(8, 8, 4), hole=((3, 5), (3, 5), (0, 2)), times=("0", "100"),
-                    with_u=True) -> np.ndarray:
+def write_foam_case(root: Path, n=(8, 8, 4), hole=((3, 5), (3, 5), (0, 2)), times=("0", "100")
+                    ) -> np.ndarray:
     """A structured hex mesh of unit cells with the ``hole`` cells removed (a "building").
 
     Writes constant/polyMesh (points, faces, owner, neighbour, boundary with patches walls and
@@ -221,13 +224,6 @@ def write_foam_case(root: Path, n=(8, 8, 4), hole=((3, 5), (3, 5), (0, 2)), time
     centres = cells + 0.5
     for t in times:
         (root / t).mkdir()
-        if not with_u:
-            (root / t / "p").write_text(
-                _foam_header("volScalarField", "p") + "dimensions [0 2 -2 0 0 0 0];\n"
-                "internalField uniform 0;\nboundaryField\n{\n    walls { type zeroGradient; }\n"
-                "    outer { type zeroGradient; }\n}\n"
-            )
-            continue
         vel = np.zeros_like(centres) if t == "0" else linear_u(centres)
         body = "\n".join(f"({a:.9g} {b:.9g} {c:.9g})" for a, b, c in vel)
         (root / t / "U").write_text(
@@ -261,30 +257,6 @@ def test_openfoam_case_last_time(tmp_path):
                    & (nodes[:, 1] <= 6) & (nodes[:, 2] <= 3))
     assert far.sum() > 50
     np.testing.assert_allclose(vel[far], linear_u(nodes[far]), atol=1e-4)
-
-
-def test_openfoam_time_option_and_foam_file(tmp_path):
-    case = tmp_path / "case"
-    write_foam_case(case)
-    (case / "case.foam").write_text("")
-    out = tmp_path / "w0.nc"
-    convert_wind(source=case / "case.foam", output=out, spacing=1.0, time=0.0)
-    g = read_wind(out)
-    assert g.header["params"]["time"] == 0.0
-    assert not np.any(g.u) and g.solid.any()
-    with pytest.raises(InputError, match="available: 0, 100"):
-        convert_wind(source=case, output=tmp_path / "w5.nc", spacing=1.0, time=5.0)
-    assert not (tmp_path / "w5.nc").exists()
-
-
-def test_openfoam_case_without_u(tmp_path):
-    case = tmp_path / "case"
-    write_foam_case(case, with_u=False)
-    out = tmp_path / "w.nc"
-    with pytest.raises(InputError) as info:
-        convert_wind(source=case, output=out, spacing=1.0)
-    assert info.value.path == str(case) and "U" in info.value.message
-    assert not out.exists()
 
 
 def test_folder_that_is_not_a_case(tmp_path):
