@@ -107,6 +107,8 @@ class Agent:
     attempts: dict[int, int] = field(default_factory=dict)
     failed: set[tuple[int, int]] = field(default_factory=set)  # (row, target) look plans failed
     abandoned: set[int] = field(default_factory=set)
+    returning: bool = False  # flying to the recovery point (takes no tasks)
+    t_landed_s: float | None = None  # when it was recovered (its battery stops draining)
 
     def has(self, role: str) -> bool:
         return role in self.spec.roles
@@ -525,7 +527,8 @@ class MissionLoop:
                     self._free(a)
         elif msg.type == "task":
             a = self._agent(dst)
-            if a is not None and a.task is None and self.phase[a.row] == FLYING:
+            if (a is not None and a.task is None and self.phase[a.row] == FLYING
+                    and not a.returning):
                 j = self.targets.ids.index(p["target"])
                 if p.get("estimate") is not None:
                     self._adopt(a.id, j, p["epoch"], self.machine.index(p["state"]),
@@ -833,6 +836,7 @@ class MissionLoop:
                         a.pending_reports[j] = (self.t, payload)
             task = a.task
             if task is None:
+                self._maybe_recover(a)
                 continue
             j = task.target
             st = int(self.beliefs.of(a.id)[j])
@@ -850,6 +854,32 @@ class MissionLoop:
             if a.route is not None and a.route.done:
                 if not self._plan_pass(a):
                     self._task_failed(a)
+
+    def _recovery_point(self) -> np.ndarray:
+        rc = self.m.recovery
+        return np.asarray(rc.point_m if rc.point_m is not None
+                          else self.m.comms.ground_station_enu_m[:2], float)
+
+    def _maybe_recover(self, a: Agent) -> None:
+        """Recovery if convenient: a free carried vehicle whose battery holds little more than
+        the flight to the recovery point flies there, and lands when it is overhead."""
+        rc = self.m.recovery
+        if not (rc.enabled and a.spec.carried):
+            return
+        xy = self.sim.y[a.row, :2]
+        home = self._recovery_point()
+        d = float(np.hypot(*(xy - home)))
+        if a.returning:
+            if d <= rc.radius_m:
+                a.t_landed_s = self.t
+                self._end(a, LANDED, "recovered")
+            return
+        left_s = a.spec.endurance_s - (self.t - a.t_launch_s)
+        if left_s <= d / a.spec.speed_m_s + rc.reserve_s:
+            a.returning = True
+            a.route = Route(np.array([[*xy, a.alt_m], [*home, a.alt_m]]))
+            self.event("recovery_started", a.id, None, distance_m=round(d, 3),
+                       battery_left_s=round(left_s, 3))
 
     def _classified_as_target(self, j: int) -> bool:
         rep = int(self.reported_type[j])
@@ -901,7 +931,7 @@ class MissionLoop:
         return {"pos": [round(float(v), 3) for v in y[:3]],
                 "course_deg": round(float(np.degrees(np.arctan2(y[3], y[4]))), 3),
                 "task": None if t is None else self.targets.ids[t.target],
-                "kind": None if t is None else t.kind,
+                "kind": ("recover" if a.returning else None) if t is None else t.kind,
                 "claim_s": None if t is None or not math.isfinite(t.claim_s)
                 else round(t.claim_s, 6)}
 
@@ -962,8 +992,8 @@ class MissionLoop:
                     y = self.sim.y[v.row]
                     cands.append((v, y[:2].copy(), float(np.degrees(np.arctan2(y[3], y[4])))))
                 else:
-                    pos, course, _tk, _kind = p.known[v.row]
-                    if still_busy(p.known[v.row]) or (v.has("search")
+                    pos, course, _tk, kind = p.known[v.row]
+                    if kind == "recover" or still_busy(p.known[v.row]) or (v.has("search")
                                                       and m.task_order == "counter"):
                         continue
                     cands.append((v, np.asarray(pos)[:2], float(course)))
@@ -1060,7 +1090,8 @@ class MissionLoop:
         airspeed = self.sim.air()[:, AIR_VT]
         n = len(self.agents)
         batt = np.array([1.0 if self.phase[a.row] == STOWED else
-                         max(0.0, 1.0 - (self.t - a.t_launch_s) / a.spec.endurance_s)
+                         max(0.0, 1.0 - ((self.t if a.t_landed_s is None else a.t_landed_s)
+                                         - a.t_launch_s) / a.spec.endurance_s)
                          for a in self.agents])
         fp = getattr(self, "footprints", np.full((n, 4, 2), np.nan))
         on = getattr(self, "sensor_on", np.zeros(n, bool))
@@ -1104,6 +1135,7 @@ class MissionLoop:
             "target_states": {ids[j]: self.machine.states[ground[j]] for j in range(nt)},
             "mavs_used": released,
             "vehicles_lost": lost,
+            "vehicles_recovered": counts.get("recovered", 0),
             "vehicle_phases": {a.id: PHASES[self.phase[a.row]] for a in self.agents},
             "messages": {"sent": c["sent"], "delivered": c["delivered"], "lost": c["lost"],
                          "no_route": c["no_route"]},

@@ -14,6 +14,7 @@ A mission is TOML (format ``counter.mission``, ``schema_version = 1`` first)::
     [identification]  threshold = 0.9, designation_sigma_m, designation_heading_sigma_deg,
                       confusion = [[...]]
     [attack]   kill_probability, bda_error_probability   (wide-area search)
+    [recovery] enabled = true, point_m = [x, y], radius_m = 40.0, reserve_s = 60.0
     [comms]    loss_probability, line_of_sight, relay, ground_station_enu_m,
                type_latency_s = {...}, links = {"ground-suav" = {range_m, latency_s}, ...}
 
@@ -56,7 +57,8 @@ ASSIGNMENTS = ("optimal", "iterative", "auction")
 PATTERNS = ("serpentine", "racetrack", "orbit", "expanding_square", "spiral")
 
 _TOP = {"format", "schema_version", "name", "description", "task_order", "assignment",
-        "timing", "search", "planning", "identification", "attack", "comms", "vehicle"}
+        "timing", "search", "planning", "identification", "attack", "comms", "recovery",
+        "vehicle"}
 
 
 @dataclass(frozen=True)
@@ -130,6 +132,18 @@ class AttackSpec:
 
 
 @dataclass(frozen=True)
+class RecoverySpec:
+    """Recovering carried vehicles "if convenient": a free one (no task) whose battery has
+    only the flight to ``point_m`` plus ``reserve_s`` left flies there and lands (recovered)
+    within ``radius_m``. ``point_m`` None: below the ground station."""
+
+    enabled: bool = True
+    point_m: tuple[float, float] | None = None
+    radius_m: float = 40.0
+    reserve_s: float = 60.0
+
+
+@dataclass(frozen=True)
 class Link:
     range_m: float
     latency_s: float
@@ -170,6 +184,7 @@ class Mission:
     vehicles: tuple[VehicleSpec, ...]
     path: Path
     doc: dict[str, Any]
+    recovery: RecoverySpec = RecoverySpec()
 
     def spec(self, vtype: str) -> VehicleSpec:
         return next(v for v in self.vehicles if v.type == vtype)
@@ -421,13 +436,28 @@ def parse_mission(doc: dict[str, Any], path: str | os.PathLike[str]) -> Mission:
                         c.num(a, "bda_error_probability", "[attack]", 0.0, lo=0.0, hi=1.0),
                         c.num(a, "hit_radius_m", "[attack]", 20.0, positive=True))
     comms = _comms(c, doc.get("comms"), set(types) | {"ground"})
+    r = c.table(doc.get("recovery"), "recovery", {"enabled", "point_m", "radius_m",
+                                                  "reserve_s"})
+    enabled = r.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise c.fail("[recovery]: enabled must be true or false")
+    point = r.get("point_m")
+    if point is not None:
+        if (not isinstance(point, list) or len(point) != 2
+                or not all(isinstance(v, int | float) and not isinstance(v, bool)
+                           and math.isfinite(v) for v in point)):
+            raise c.fail("[recovery]: point_m must be [x, y] in metres")
+        point = (float(point[0]), float(point[1]))
+    recovery = RecoverySpec(enabled, point, c.num(r, "radius_m", "[recovery]", 40.0,
+                                                  positive=True),
+                            c.num(r, "reserve_s", "[recovery]", 60.0, lo=0.0))
     return Mission(
         name=name,
         description=str(doc.get("description", "")),
         task_order=order,
         assignment=c.choice(doc, "assignment", "mission", ASSIGNMENTS, "iterative"),
         timing=timing, search=search, planning=planning, identification=ident, attack=attack,
-        comms=comms, vehicles=vehicles, path=p, doc=doc,
+        comms=comms, vehicles=vehicles, path=p, doc=doc, recovery=recovery,
     )
 
 

@@ -151,6 +151,40 @@ def test_battery_out_ends_a_mav(world, tmp_path):
     assert traj["battery_frac"][-1, 1] == 0.0
 
 
+def test_a_free_mav_short_of_battery_flies_home_and_is_recovered(world, tmp_path):
+    from counter_cli.mission.stage import prepare
+
+    # every message lost: no task ever reaches the MAV, so it stays free
+    m = mission(tmp_path, **{"endurance_s = 1200.0": "endurance_s = 120.0",
+                             "loss_probability = 0.02": "loss_probability = 1.0",
+                             "[comms]": "[recovery]\npoint_m = [500.0, -300.0]\n"
+                                        "reserve_s = 20.0\n\n[comms]"})
+    loop = prepare(m, world / "city.glb", world / "roads.geojson", None,
+                   world / "targets.geojson", 1, 150.0)
+    mav, suav = loop.agents[1], loop.agents[0]
+    loop._release(mav, suav)  # released with no task: free
+    home = np.array([500.0, -300.0])
+    d0 = float(np.hypot(*(loop.sim.y[mav.row, :2] - home)))
+    for _ in range(1500):
+        loop.step()
+        if loop.phase[mav.row] != rf.PHASES.index("flying"):
+            break
+    ev = {e["type"]: e for e in loop.events if e.get("vehicle") == "MAV-1"}
+    start, done = ev["recovery_started"], ev["recovered"]
+    # it turned home when the battery held the flight there plus the reserve, not before
+    left = 120.0 - (start["t_s"] - ev["released"]["t_s"])
+    assert left <= start["distance_m"] / 17.0 + 20.0 + 0.2
+    assert left > start["distance_m"] / 17.0  # and early enough to make it
+    assert start["distance_m"] > 200.0 and d0 > 200.0  # it had to fly there
+    assert np.hypot(done["x_m"] - 500.0, done["y_m"] + 300.0) <= 40.0
+    assert loop.phase[mav.row] == rf.PHASES.index("landed")
+    assert "battery_out" not in ev and loop.summary()["vehicles_recovered"] == 1
+    assert loop.summary()["vehicles_lost"] == 0
+    z = loop.sim.y[mav.row].copy()
+    loop.step()
+    assert np.array_equal(loop.sim.y[mav.row], z)  # landed: frozen
+
+
 def test_targets_from_another_city_are_refused_with_no_run_folder(world, tmp_path, counter):
     from counter_cli.city.stage import import_city
     from counter_cli.roads.stage import group_roads

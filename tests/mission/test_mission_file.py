@@ -23,6 +23,7 @@ def test_bundled_missions_load():
     assert m.spec("suav").stowed_count == 4 and m.spec("mav").carried
     assert m.timing.major_step_s == 0.1 and m.timing.dynamics_step_s == 0.01
     assert m.comms.link("suav", "mav").range_m == 3000.0
+    assert m.recovery.enabled and m.recovery.point_m is None  # below the ground station
     w = load_mission(WAS)
     assert w.task_order == "wide_area_search"
     assert {"classify", "attack", "verify"} <= set(w.spec("uav").roles)
@@ -55,6 +56,9 @@ def edited(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
     ("[timing]", "[timing]\nbogus = 1", "unknown key 'bogus'"),
     ('stows = "mav"', 'stows = "blimp"', "stows unknown vehicle type 'blimp'"),
     ('"mav-mav" = {', '"mav-cat" = {', "'mav-cat' must be 'kind-kind'"),
+    ("[comms]", "[recovery]\npoint_m = [1.0]\n[comms]", "point_m must be [x, y]"),
+    ("[comms]", "[recovery]\nenabled = 1\n[comms]", "enabled must be true or false"),
+    ("[comms]", "[recovery]\nradius_m = -5\n[comms]", "radius_m"),
 ])
 def test_bad_missions(tmp_path, old, new, message):
     path = edited(tmp_path, old, new)
