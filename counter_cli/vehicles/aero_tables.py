@@ -118,20 +118,24 @@ class AeroTables:
 
 
 @numba.njit(cache=True)
-def eval_one(x, rates, bp, bp_off, meta, t0, t1, vals, out, idx, frac):
-    """Coefficients ``out (6,)`` of one vehicle: table variables ``x (5,)`` rad, rates ``(3,)``.
+def _eval(mode, v_moved, x_moved, x, rates, bp, bp_off, meta, t0, t1, vals, out, idx, frac, tv):
+    """The table evaluation, one body for three uses (no per-term calls: in numba every call
+    of a function with array arguments costs reference-count updates per array).
 
-    ``bp``/``vals`` are flat; ``bp_off (6,)`` are this table set's breakpoint offsets; terms
-    ``meta[t0:t1]`` rows ``(coef, input0, input1, rate, value offset)`` (-1: unused). ``idx``,
-    ``frac`` are scratch ``(5,)``. Lookups are clamped at the table edges.
+    ``mode`` 0: locate all five variables at ``x`` and sum the terms into ``out``; 1: the same,
+    also keeping each term's value ``tv[m - t0]``; 2: variable ``v_moved`` at ``x_moved``, the
+    others as located by a mode-1 call (``idx``, ``frac``, ``tv`` are left unchanged), looking
+    up again only the terms that use ``v_moved`` — the sum runs over all terms in the same
+    order, so the result is bit-identical to mode 0 at the moved point.
     """
-    for v in range(5):
+    v0, v1 = (v_moved, v_moved + 1) if mode == 2 else (0, 5)
+    i_keep, f_keep = idx[v_moved], frac[v_moved]
+    for v in range(v0, v1):
         lo, hi = bp_off[v], bp_off[v + 1]
+        xv = x_moved if mode == 2 else x[v]
         if hi - lo < 2:
             idx[v], frac[v] = 0, 0.0
-            continue
-        xv = x[v]
-        if xv <= bp[lo]:
+        elif xv <= bp[lo]:
             idx[v], frac[v] = 0, 0.0
         elif xv >= bp[hi - 1]:
             idx[v], frac[v] = hi - lo - 2, 1.0
@@ -149,6 +153,9 @@ def eval_one(x, rates, bp, bp_off, meta, t0, t1, vals, out, idx, frac):
         out[c] = 0.0
     for m in range(t0, t1):
         i0, i1, rate, off = meta[m, 1], meta[m, 2], meta[m, 3], meta[m, 4]
+        if mode == 2 and i0 != v_moved and i1 != v_moved:
+            out[meta[m, 0]] += tv[m - t0]
+            continue
         if i0 < 0:
             val = vals[off]
         elif i1 < 0:
@@ -165,7 +172,22 @@ def eval_one(x, rates, bp, bp_off, meta, t0, t1, vals, out, idx, frac):
             val = lo_v + f * (hi_v - lo_v)
         if rate >= 0:
             val *= rates[rate]
+        if mode == 1:
+            tv[m - t0] = val
         out[meta[m, 0]] += val
+    if mode == 2:
+        idx[v_moved], frac[v_moved] = i_keep, f_keep
+
+
+@numba.njit(cache=True)
+def eval_one(x, rates, bp, bp_off, meta, t0, t1, vals, out, idx, frac):
+    """Coefficients ``out (6,)`` of one vehicle: table variables ``x (5,)`` rad, rates ``(3,)``.
+
+    ``bp``/``vals`` are flat; ``bp_off (6,)`` are this table set's breakpoint offsets; terms
+    ``meta[t0:t1]`` rows ``(coef, input0, input1, rate, value offset)`` (-1: unused). ``idx``,
+    ``frac`` are scratch ``(5,)``. Lookups are clamped at the table edges.
+    """
+    _eval(0, 0, 0.0, x, rates, bp, bp_off, meta, t0, t1, vals, out, idx, frac, frac)
 
 
 @numba.njit(cache=True)

@@ -122,24 +122,9 @@ def _packed(fleet: Fleet):
 
 
 @numba.njit(cache=True)
-def aero_fm_scalar(air, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0, t1, vals, co, fm,
-                   x, rates, idx, frac):  # fmt: skip
-    """One vehicle: coefficients ``co (6,)`` and body force/moment about the CG ``fm (6,)``
-    from its air-data row, deflections ``(3,)`` and thrust; ``x, rates, idx, frac`` scratch."""
-    vt = air[rb.AIR_VT]
-    vs = vt if vt > rb.V_MIN_M_S else rb.V_MIN_M_S
-    x[0] = air[rb.AIR_ALPHA]
-    x[1] = air[rb.AIR_BETA]
-    x[2] = defl[0]
-    x[3] = defl[1]
-    x[4] = defl[2]
-    rates[0] = air[rb.AIR_P_REL] * b / (2.0 * vs)
-    rates[1] = air[rb.AIR_Q_REL] * c / (2.0 * vs)
-    rates[2] = air[rb.AIR_R_REL] * b / (2.0 * vs)
-    eval_one(x, rates, bp, bp_off, meta, t0, t1, vals, co, idx, frac)
-    qs = air[rb.AIR_QBAR] * area
-    ca, sa = math.cos(x[0]), math.sin(x[0])
-    cb, sb = math.cos(x[1]), math.sin(x[1])
+def fm_from_coef(co, qs, ca, sa, cb, sb, thrust, b, c, cg, fm):
+    """Body force and moment about the CG ``fm (6,)`` from coefficients ``co (6,)``, ``q̄ S``,
+    the cosines and sines of α and β, and thrust."""
     fx = qs * (-co[0] * ca * cb - co[1] * ca * sb + co[2] * sa)
     fy = qs * (-co[0] * sb + co[1] * cb)
     fz = qs * (-co[0] * sa * cb - co[1] * sa * sb - co[2] * ca)
@@ -151,6 +136,34 @@ def aero_fm_scalar(air, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0, t1, 
     fm[3] = qs * b * co[3] - (ry * fz - rz * fy)
     fm[4] = qs * c * co[4] - (rz * fx - rx * fz)
     fm[5] = qs * b * co[5] - (rx * fy - ry * fx)
+
+
+@numba.njit(cache=True)
+def table_inputs(air, defl, b, c, x, rates):
+    """Table variables ``x (5,)`` (α, β, deflections) and non-dimensional rates ``(3,)``."""
+    vt = air[rb.AIR_VT]
+    vs = vt if vt > rb.V_MIN_M_S else rb.V_MIN_M_S
+    x[0] = air[rb.AIR_ALPHA]
+    x[1] = air[rb.AIR_BETA]
+    x[2] = defl[0]
+    x[3] = defl[1]
+    x[4] = defl[2]
+    rates[0] = air[rb.AIR_P_REL] * b / (2.0 * vs)
+    rates[1] = air[rb.AIR_Q_REL] * c / (2.0 * vs)
+    rates[2] = air[rb.AIR_R_REL] * b / (2.0 * vs)
+
+
+@numba.njit(cache=True)
+def aero_fm_scalar(air, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0, t1, vals, co, fm,
+                   x, rates, idx, frac):  # fmt: skip
+    """One vehicle: coefficients ``co (6,)`` and body force/moment about the CG ``fm (6,)``
+    from its air-data row, deflections ``(3,)`` and thrust; ``x, rates, idx, frac`` scratch."""
+    table_inputs(air, defl, b, c, x, rates)
+    eval_one(x, rates, bp, bp_off, meta, t0, t1, vals, co, idx, frac)
+    qs = air[rb.AIR_QBAR] * area
+    ca, sa = math.cos(x[0]), math.sin(x[0])
+    cb, sb = math.cos(x[1]), math.sin(x[1])
+    fm_from_coef(co, qs, ca, sa, cb, sb, thrust, b, c, cg, fm)
 
 
 @numba.njit(cache=True)
@@ -169,39 +182,41 @@ def _fm_kernel(air, defl, thrust, tix, area, span, chord, cg, bp, bp_off, meta, 
 
 
 @numba.njit(cache=True)
-def rk4_scratch():
-    """Scratch buffers for :func:`rk4_vehicle` (allocate once per kernel call)."""
-    return (np.empty(rb.NAIR), np.empty(6), np.empty(6), np.empty(5), np.empty(3),
-            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty((4, rb.NSTATE)),
-            np.empty(rb.NSTATE), np.empty(rb.NSTATE), np.empty((3, 3)), np.empty(3),
-            np.empty(3))  # fmt: skip
-
-
-@numba.njit(cache=True)
 def rk4_vehicle(t0, yi, dt, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0_term, t1_term,
-                vals, mass, jmat, jinv, earth, wind, wind_extra, scratch):  # fmt: skip
+                vals, mass, jmat, jinv, earth, wind, wind_extra, have_air0, air, fm, co, x,
+                rates, idx, frac, ks, ys, yn, c3, v3, r3):  # fmt: skip
     """One RK4 step of one vehicle's state ``yi (13,)`` in place: forces from the tables with
     deflections ``(3,)``, thrust and the extra wind ``(3,)`` held over the step (the same
     equations as ``integrate.propagate`` with :class:`AircraftForces`). A ground strike freezes
-    the vehicle at the crossing; returns its time, or NaN."""
-    air, fm, co, x, rates, idx, frac, ks, ys, yn, c3, v3, r3 = scratch
+    the vehicle at the crossing; returns its time, or NaN.
+
+    ``air`` holds the air data of ``yi`` on entry when ``have_air0`` (the closed loop computed
+    it for the controller: the first stage reuses it). The rest are scratch: ``fm, co (6,)``,
+    ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``, ``ks (4 * 13,)`` (stage
+    derivatives, flat), ``ys, yn (13,)``, ``c3 (3, 3)``, ``v3, r3 (3,)``; all whole arrays, no
+    views (a view costs reference-count traffic in this innermost loop).
+    """
     h2 = 0.5 * dt
+    ns = rb.NSTATE
     for stage in range(4):
         if stage == 0:
-            for j in range(rb.NSTATE):
+            for j in range(ns):
                 ys[j] = yi[j]
         else:
             h = dt if stage == 3 else h2
-            for j in range(rb.NSTATE):
-                ys[j] = yi[j] + h * ks[stage - 1, j]
-        rb.air_data_scalar(ys, earth, wind, wind_extra, air, c3, v3, r3)
+            o = (stage - 1) * ns
+            for j in range(ns):
+                ys[j] = yi[j] + h * ks[o + j]
+        if stage > 0 or not have_air0:
+            rb.air_data_scalar(ys, earth, wind, wind_extra, air, c3, v3, r3)
         aero_fm_scalar(air, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0_term, t1_term,
                        vals, co, fm, x, rates, idx, frac)  # fmt: skip
-        rb.derivative_scalar(ys, fm, mass, jmat, jinv, earth, ks[stage], v3, r3)
-    for j in range(rb.NSTATE):
-        yn[j] = yi[j] + (dt / 6.0) * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
+        rb.derivative_at(ys, fm, mass, jmat, jinv, earth, ks, stage * ns, v3, r3)
+    for j in range(ns):
+        yn[j] = yi[j] + (dt / 6.0) * (ks[j] + 2.0 * ks[ns + j] + 2.0 * ks[2 * ns + j]
+                                      + ks[3 * ns + j])  # fmt: skip
     tc = _finish_vehicle(yi, yn, t0, dt, earth, v3, r3)
-    for j in range(rb.NSTATE):
+    for j in range(ns):
         yi[j] = yn[j]
     return tc
 

@@ -44,7 +44,8 @@ import math
 import numba
 import numpy as np
 
-from counter_cli.vehicles.aircraft import Fleet, _packed, aero_fm_scalar
+from counter_cli.vehicles.aero_tables import _eval
+from counter_cli.vehicles.aircraft import Fleet, _packed, fm_from_coef, table_inputs
 from counter_cli.vehicles.control_common import (
     FV_ALT,
     FV_BETA,
@@ -59,6 +60,7 @@ from counter_cli.vehicles.control_common import (
     pi_sat_scalar,
     wrap_pi_scalar,
 )
+from counter_cli.vehicles.rigid_body import AIR_QBAR
 from counter_cli.vehicles.trim import TrimResult
 from counter_cli.vehicles.vehicle_file import GAINS
 
@@ -82,12 +84,17 @@ def allocate_scalar(b, demand, u_lo, u_hi, u):
     minimum-norm pseudo-inverse solution to that precision and leaves surfaces without control
     power (zero columns) at zero.
     """
-    fixed = np.zeros(3, dtype=np.bool_)
-    a = np.empty((3, 3))
-    rhs = np.empty(3)
-    rem = np.empty(3)
+    allocate_into(b, demand, u_lo, u_hi, u, np.zeros(3, dtype=np.bool_), np.empty((3, 3)),
+                  np.empty(3), np.empty(3))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def allocate_into(b, demand, u_lo, u_hi, u, fixed, a, rhs, rem):
+    """:func:`allocate_scalar` with caller-owned scratch ``fixed (3,) bool``, ``a (3, 3)``,
+    ``rhs, rem (3,)`` (the closed loop allocates them once per call, not once per step)."""
     for j in range(3):
         u[j] = 0.0
+        fixed[j] = False
     for _ in range(ALLOCATION_PASSES):
         for r in range(3):
             acc = demand[r]
@@ -165,36 +172,41 @@ def allocate(b: np.ndarray, demand: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarr
 
 @numba.njit(cache=True)
 def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_trim, mass, jmat,
-            area, b, c, cg, bp, bp_off, meta, t0, t1, vals, lo, hi, integ, dt, work, defl):
+            area, b, c, cg, bp, bp_off, meta, t0, t1, vals, lo, hi, integ, dt, defl, fv, co, fm,
+            x, rates, idx, frac, tv, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem):  # fmt: skip
     """One vehicle's dynamic inversion (module docstring): surface commands into
     ``defl (3,)``, integrators ``integ (3,)`` advanced in place; returns the throttle.
 
-    ``work`` is a scratch tuple from :func:`_ndi_work`.
+    The rest are scratch (whole arrays, allocated once per kernel call): ``fv (NFV,)``,
+    ``co, fm (6,)``, ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``, ``tv`` (one
+    per table term), ``bmat, amat (3, 3)``, ``dem, ulo, uhi, u, rhs, rem (3,)``,
+    ``fixed (3,) bool`` (see :func:`ndi_scratch`).
     """
-    fv, co, fm, x, rates, idx, frac, slopes, bmat, dem, ulo, uhi, u, dtmp = work
     flight_vars_scalar(y, air, fv)
     v = max(fv[FV_V], 1.0)
     # Current aero force/moment (the inversion's linearisation point) and its control slopes.
-    aero_fm_scalar(air, defl_now, 0.0, area, b, c, cg, bp, bp_off, meta, t0, t1, vals, co, fm,
-                   x, rates, idx, frac)  # fmt: skip
+    # The central differences move one deflection at a time: only the terms using it are looked
+    # up again (aero_tables._eval mode 2), and α, β and their sines are those of the current point.
+    table_inputs(air, defl_now, b, c, x, rates)
+    _eval(1, 0, 0.0, x, rates, bp, bp_off, meta, t0, t1, vals, co, idx, frac, tv)
+    qs = air[AIR_QBAR] * area
+    ca, sa = math.cos(x[0]), math.sin(x[0])
+    cb, sb = math.cos(x[1]), math.sin(x[1])
+    fm_from_coef(co, qs, ca, sa, cb, sb, 0.0, b, c, cg, fm)
     side_n = fm[1]
     m_now0, m_now1, m_now2 = fm[3], fm[4], fm[5]
     for k in range(3):
-        for j in range(3):
-            dtmp[j] = defl_now[j]
-        dtmp[k] = defl_now[k] + SLOPE_STEP_RAD
-        aero_fm_scalar(air, dtmp, 0.0, area, b, c, cg, bp, bp_off, meta, t0, t1, vals, co,
-                       fm, x, rates, idx, frac)  # fmt: skip
-        for r in range(6):
-            slopes[r, k] = fm[r]
-        dtmp[k] = defl_now[k] - SLOPE_STEP_RAD
-        aero_fm_scalar(air, dtmp, 0.0, area, b, c, cg, bp, bp_off, meta, t0, t1, vals, co,
-                       fm, x, rates, idx, frac)  # fmt: skip
-        for r in range(6):
-            slopes[r, k] = (slopes[r, k] - fm[r]) / (2.0 * SLOPE_STEP_RAD)
-    for r in range(3):
-        for k in range(3):
-            bmat[r, k] = slopes[3 + r, k]  # moment about the CG per radian (CG offset included)
+        _eval(2, 2 + k, defl_now[k] + SLOPE_STEP_RAD, x, rates, bp, bp_off, meta, t0, t1, vals,
+              co, idx, frac, tv)  # fmt: skip
+        fm_from_coef(co, qs, ca, sa, cb, sb, 0.0, b, c, cg, fm)
+        for r in range(3):
+            bmat[r, k] = fm[3 + r]
+        _eval(2, 2 + k, defl_now[k] - SLOPE_STEP_RAD, x, rates, bp, bp_off, meta, t0, t1, vals,
+              co, idx, frac, tv)  # fmt: skip
+        fm_from_coef(co, qs, ca, sa, cb, sb, 0.0, b, c, cg, fm)
+        for r in range(3):
+            # Moment about the CG per radian (CG offset included).
+            bmat[r, k] = (bmat[r, k] - fm[3 + r]) / (2.0 * SLOPE_STEP_RAD)
     # Outer loops.
     roll, pitch = fv[FV_ROLL], fv[FV_PITCH]
     weight = mass * G_M_S2 * max(math.cos(pitch), 0.1)
@@ -230,7 +242,7 @@ def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_
     for j in range(3):
         ulo[j] = lo[j] - defl_now[j]
         uhi[j] = hi[j] - defl_now[j]
-    allocate_scalar(bmat, dem, ulo, uhi, u)
+    allocate_into(bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem)
     for j in range(3):
         defl[j] = defl_now[j] + u[j]
     thr, integ[I_SPEED] = pi_sat_scalar(speed_c - fv[FV_V], integ[I_SPEED], g[G_SPEED_KP],
@@ -239,23 +251,28 @@ def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_
 
 
 @numba.njit(cache=True)
-def _ndi_work():
+def ndi_scratch(n_terms):
+    """Scratch arrays for :func:`ndi_law` (after its ``defl`` argument), for tables of up to
+    ``n_terms`` terms."""
     return (np.empty(NFV), np.empty(6), np.empty(6), np.empty(5), np.empty(3),
-            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty((6, 3)), np.empty((3, 3)),
-            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3))  # fmt: skip
+            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(max(n_terms, 1)),
+            np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+            np.zeros(3, dtype=np.bool_), np.empty((3, 3)), np.empty(3), np.empty(3))  # fmt: skip
 
 
 @numba.njit(cache=True)
 def _ndi_many(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, gains, thr_trim,
               mass, jmat, area, span, chord, cg, tix, bp, bp_off, meta, tstart, vals, lo, hi,
               integ, dt, defl, thr):  # fmt: skip
-    work = _ndi_work()
+    fv, co, fm, x, rates, idx, frac, tv, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem = (
+        ndi_scratch(meta.shape[0]))
     for i in range(y.shape[0]):
         t = tix[i]
         thr[i] = ndi_law(y[i], air[i], defl_now[i], alt_c[i], course_c[i], speed_c[i], beta_c[i],
                          rate_ff[i], gains[i], thr_trim[i], mass[i], jmat[i], area[i], span[i],
                          chord[i], cg[i], bp, bp_off[t], meta, tstart[t], tstart[t + 1], vals,
-                         lo[i], hi[i], integ[i], dt, work, defl[i])  # fmt: skip
+                         lo[i], hi[i], integ[i], dt, defl[i], fv, co, fm, x, rates, idx, frac,
+                         tv, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem)  # fmt: skip
 
 
 class SuavDynamicInversion:

@@ -34,7 +34,7 @@ from counter_cli.vehicles.control_mav import MavAutopilot
 from counter_cli.vehicles.control_suav import SuavDynamicInversion
 from counter_cli.vehicles.earth import FlatEarth
 from counter_cli.vehicles.engine import engine_step
-from counter_cli.vehicles.fused import CONST_THROTTLE, KIND_MAV, KIND_SUAV, _advance
+from counter_cli.vehicles.fused import CONST_THROTTLE, KIND_MAV, KIND_SUAV, advance
 from counter_cli.vehicles.guidance import WaypointGuidance
 from counter_cli.vehicles.integrate import Model, propagate
 from counter_cli.vehicles.trim import TrimResult, state_for, trim_level
@@ -186,7 +186,7 @@ class Simulation:
         self.throttle_cmd = np.ascontiguousarray(self.throttle_cmd, dtype=float)
         defl = np.ascontiguousarray(self.forces.deflection_rad, dtype=float)
         thrust = np.ascontiguousarray(self.forces.thrust_N, dtype=float)
-        _advance(int(n_steps), float(self.t), self.dt, commands is not None, self.y, defl, thrust,
+        advance(int(n_steps), float(self.t), self.dt, commands is not None, self.y, defl, thrust,
                  self.surface_cmd, self.throttle_cmd, self.integ, self.crashed,
                  self.crash_time_s, self.active, self.kind, alt, course, speed, beta, ff,
                  self.gains, self.consts, f.act_min_rad, f.act_max_rad, f.act_tau_s,

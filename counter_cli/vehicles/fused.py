@@ -15,7 +15,15 @@ held over the call. Per step and vehicle, in this order (the same as
    vehicle (its controller keeps running on the frozen state, harmlessly).
 
 Every vehicle's arithmetic is independent of the others, so batches of identical vehicles give
-identical rows.
+identical rows, and the loop runs vehicle by vehicle (all steps of one, then the next), which
+keeps each vehicle's working set in registers and L1. :func:`advance` splits large batches
+(``PARALLEL_MIN_VEHICLES`` and up) into row chunks run on all cores (numba ``prange``); each
+chunk owns its scratch, and the per-vehicle arithmetic is the same code, so the results are
+bit-identical to the serial loop. Small batches (a mission's few vehicles) stay serial.
+
+The hot loop avoids array views (``y[i]``, slices): each creates an array struct with atomic
+reference-count traffic. Per-vehicle rows are copied into scratch arrays once per call, and the
+per-step constants (the actuators' and engine's ``-expm1(-dt/tau)``) are computed once per call.
 """
 
 from __future__ import annotations
@@ -24,16 +32,200 @@ import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from counter_cli.vehicles import rigid_body as rb
-from counter_cli.vehicles.aircraft import rk4_scratch, rk4_vehicle
+from counter_cli.vehicles.aircraft import rk4_vehicle
 from counter_cli.vehicles.control_common import NFV
 from counter_cli.vehicles.control_mav import mav_law
-from counter_cli.vehicles.control_suav import _ndi_work, ndi_law
+from counter_cli.vehicles.control_suav import ndi_law, ndi_scratch
 
 KIND_MAV = 0
 KIND_SUAV = 1
 CONST_THROTTLE = 2  # column of the per-row constants holding the trim throttle (both laws)
+# From this many vehicles on, advance() runs on all cores (a parallel region costs tens of
+# microseconds; the mission's handful of vehicles stays serial).
+PARALLEL_MIN_VEHICLES = 32
+CHUNKS_PER_THREAD = 4
+
+
+@intrinsic
+def _borrow(typingctx, arr):
+    """The same array without its reference-counted owner (a borrowed view).
+
+    Numba increments and decrements (atomically) the owner's reference count of every array
+    argument of every compiled call; the closed loop makes hundreds of such calls per vehicle
+    step, which dominated its cost. A borrowed view has a null owner, so those updates become
+    a null test. Only for arrays that outlive every use of the view (here: the arguments and
+    locals of ``_fly_rows``, which the views never escape).
+    """
+    if not isinstance(arr, numba.types.Array):
+        return None
+
+    def codegen(context, builder, sig, args):
+        src = cgutils.create_struct_proxy(sig.args[0])(context, builder, value=args[0])
+        out = cgutils.create_struct_proxy(sig.return_type)(context, builder)
+        for name in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(out, name, getattr(src, name))
+        out.meminfo = ir.Constant(src.meminfo.type, None)
+        out.parent = ir.Constant(src.parent.type, None)
+        return out._getvalue()
+
+    return arr(arr), codegen
+
+
+@numba.njit(cache=True)
+def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, integ,
+              crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff, gains,
+              consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span, chord, cg,
+              mass, jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind,
+              wind_extra):  # fmt: skip
+    """Rows ``r0:r1`` for ``n_steps`` steps (see the module docstring); scratch is local."""
+    ns = rb.NSTATE
+    # Scratch, owned here and alive until _fly_rows_b returns. Per-vehicle copies of the rows
+    # (loaded once per call: the kernels index whole arrays, never views of rows).
+    yi = np.empty(ns)
+    di = np.empty(3)
+    sc = np.empty(3)
+    loi = np.empty(3)
+    hii = np.empty(3)
+    afac = np.empty(3)
+    alim = np.empty(3)
+    gi = np.empty(gains.shape[1])
+    ci = np.empty(consts.shape[1])
+    ii = np.empty(integ.shape[1])
+    cgi = np.empty(3)
+    jm = np.empty((3, 3))
+    ji = np.empty((3, 3))
+    bo = np.empty(bp_off.shape[1], dtype=np.int64)
+    wx = np.empty(3)
+    dcmd = np.empty(3)
+    fv = np.empty(NFV)
+    # RK4 scratch.
+    air = np.empty(rb.NAIR)
+    fm = np.empty(6)
+    co = np.empty(6)
+    x = np.empty(5)
+    rates = np.empty(3)
+    idx = np.zeros(5, dtype=np.int64)
+    frac = np.zeros(5)
+    ks = np.empty(4 * ns)
+    ys = np.empty(ns)
+    yn = np.empty(ns)
+    c3 = np.empty((3, 3))
+    v3 = np.empty(3)
+    r3 = np.empty(3)
+    (nfv, nco, nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+     nrem) = ndi_scratch(meta.shape[0])  # fmt: skip
+    _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, _borrow(y), _borrow(defl), _borrow(thrust),
+                _borrow(surf_cmd), _borrow(thr_cmd), _borrow(integ), _borrow(crashed),
+                _borrow(crash_t), _borrow(active), _borrow(kind), _borrow(alt_c),
+                _borrow(course_c), _borrow(speed_c), _borrow(beta_c), _borrow(rate_ff),
+                _borrow(gains), _borrow(consts), _borrow(lo), _borrow(hi), _borrow(act_tau),
+                _borrow(act_rate), _borrow(max_thrust), _borrow(eng_tau), _borrow(tix),
+                _borrow(area), _borrow(span), _borrow(chord), _borrow(cg), _borrow(mass),
+                _borrow(jmat), _borrow(jinv), _borrow(bp), _borrow(bp_off), _borrow(meta),
+                _borrow(tstart), _borrow(vals), _borrow(earth), _borrow(wind),
+                _borrow(wind_extra), _borrow(yi), _borrow(di), _borrow(sc), _borrow(loi),
+                _borrow(hii), _borrow(afac), _borrow(alim), _borrow(gi), _borrow(ci), _borrow(ii),
+                _borrow(cgi), _borrow(jm), _borrow(ji), _borrow(bo), _borrow(wx), _borrow(dcmd),
+                _borrow(fv), _borrow(air), _borrow(fm), _borrow(co), _borrow(x), _borrow(rates),
+                _borrow(idx), _borrow(frac), _borrow(ks), _borrow(ys), _borrow(yn), _borrow(c3),
+                _borrow(v3), _borrow(r3), _borrow(nfv), _borrow(nco), _borrow(nfm), _borrow(nx),
+                _borrow(nrates), _borrow(nidx), _borrow(nfrac), _borrow(ntv), _borrow(nb),
+                _borrow(ndem), _borrow(nulo), _borrow(nuhi), _borrow(nu), _borrow(nfix),
+                _borrow(namat), _borrow(nrhs), _borrow(nrem))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, integ,
+                crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff,
+                gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
+                chord, cg, mass, jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind,
+                wind_extra, yi, di, sc, loi, hii, afac, alim, gi, ci, ii, cgi, jm, ji, bo, wx,
+                dcmd, fv, air, fm, co, x, rates, idx, frac, ks, ys, yn, c3, v3, r3, nfv, nco, nfm,
+                nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+                nrem):  # fmt: skip
+    """:func:`_fly_rows` on borrowed views (the last arguments are its scratch)."""
+    ns = rb.NSTATE
+    for i in range(r0, r1):
+        # Frozen rows (crashed, stowed, landed) neither fly nor steer: their control laws
+        # would see a zeroed velocity (the SUAV's divides by airspeed).
+        if crashed[i] or not active[i]:
+            continue
+        k = tix[i]
+        ta, tb = tstart[k], tstart[k + 1]
+        for j in range(ns):
+            yi[j] = y[i, j]
+        for j in range(3):
+            di[j] = defl[i, j]
+            sc[j] = surf_cmd[i, j]
+            loi[j] = lo[i, j]
+            hii[j] = hi[i, j]
+            afac[j] = -math.expm1(-dt / act_tau[i, j])
+            alim[j] = act_rate[i, j] * dt
+            cgi[j] = cg[i, j]
+            wx[j] = wind_extra[i, j]
+            for m in range(3):
+                jm[j, m] = jmat[i, j, m]
+                ji[j, m] = jinv[i, j, m]
+        for j in range(gains.shape[1]):
+            gi[j] = gains[i, j]
+        for j in range(consts.shape[1]):
+            ci[j] = consts[i, j]
+        for j in range(integ.shape[1]):
+            ii[j] = integ[i, j]
+        for j in range(bp_off.shape[1]):
+            bo[j] = bp_off[k, j]
+        efac = -math.expm1(-dt / eng_tau[i])
+        thr_c = thr_cmd[i]
+        th = thrust[i]
+        mi, si, bi, chi = mass[i], area[i], span[i], chord[i]
+        mav = kind[i] == KIND_MAV
+        for step in range(n_steps):
+            t = t0 + step * dt
+            if closed_loop:
+                rb.air_data_scalar(yi, earth, wind, wx, air, c3, v3, r3)
+                if mav:
+                    thr = mav_law(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i], gi, ci,
+                                  loi, hii, ii, dt, fv, dcmd)  # fmt: skip
+                else:
+                    thr = ndi_law(yi, air, di, alt_c[i], course_c[i], speed_c[i], beta_c[i],
+                                  rate_ff[i], gi, ci[CONST_THROTTLE], mi, jm, si, bi, chi, cgi,
+                                  bp, bo, meta, ta, tb, vals, loi, hii, ii, dt, dcmd, nfv, nco,
+                                  nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu,
+                                  nfix, namat, nrhs, nrem)  # fmt: skip
+                for j in range(3):
+                    sc[j] = dcmd[j]
+                thr_c = min(max(thr, 0.0), 1.0)
+            # Actuators: clamp the command, exact first order, rate limit, clamp.
+            for j in range(3):
+                target = min(max(sc[j], loi[j]), hii[j])
+                change = (target - di[j]) * afac[j]
+                lim = alim[j]
+                change = min(max(change, -lim), lim)
+                di[j] = min(max(di[j] + change, loi[j]), hii[j])
+            target = min(max(thr_c, 0.0), 1.0) * max_thrust[i]
+            th = th + (target - th) * efac
+            # The controller's air data is that of the step's start state: RK4's first stage.
+            tc = rk4_vehicle(t, yi, dt, di, th, si, bi, chi, cgi, bp, bo, meta, ta, tb, vals, mi,
+                             jm, ji, earth, wind, wx, closed_loop, air, fm, co, x, rates, idx,
+                             frac, ks, ys, yn, c3, v3, r3)  # fmt: skip
+            if not np.isnan(tc):
+                crashed[i] = True
+                crash_t[i] = tc
+                break
+        for j in range(ns):
+            y[i, j] = yi[j]
+        for j in range(3):
+            defl[i, j] = di[j]
+            surf_cmd[i, j] = sc[j]
+        for j in range(integ.shape[1]):
+            integ[i, j] = ii[j]
+        thr_cmd[i] = thr_c
+        thrust[i] = th
 
 
 @numba.njit(cache=True)
@@ -41,49 +233,42 @@ def _advance(n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, i
              crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff, gains, consts,
              lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span, chord, cg, mass,
              jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind, wind_extra):  # fmt: skip
+    """The serial closed loop over all rows (arguments: see :func:`advance`)."""
+    _fly_rows(0, y.shape[0], n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd,
+              integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff,
+              gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
+              chord, cg, mass, jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind,
+              wind_extra)  # fmt: skip
+
+
+@numba.njit(cache=True, parallel=True)
+def _advance_parallel(n_chunks, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
+                      thr_cmd, integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c,
+                      beta_c, rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust,
+                      eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, bp, bp_off, meta,
+                      tstart, vals, earth, wind, wind_extra):  # fmt: skip
+    """:func:`_advance` with the rows split into ``n_chunks`` chunks run in parallel."""
     n = y.shape[0]
-    air = np.empty(rb.NAIR)
-    c3 = np.empty((3, 3))
-    v3 = np.empty(3)
-    r3 = np.empty(3)
-    fv = np.empty(NFV)
-    dcmd = np.empty(3)
-    work = _ndi_work()
-    scratch = rk4_scratch()
-    for step in range(n_steps):
-        t = t0 + step * dt
-        for i in range(n):
-            # Frozen rows (crashed, stowed, landed) neither fly nor steer: their control laws
-            # would see a zeroed velocity (the SUAV's divides by airspeed).
-            if crashed[i] or not active[i]:
-                continue
-            k = tix[i]
-            if closed_loop:
-                rb.air_data_scalar(y[i], earth, wind, wind_extra[i], air, c3, v3, r3)
-                if kind[i] == KIND_MAV:
-                    thr = mav_law(y[i], air, alt_c[i], course_c[i], speed_c[i], rate_ff[i],
-                                  gains[i], consts[i], lo[i], hi[i], integ[i], dt, fv, dcmd)
-                else:
-                    thr = ndi_law(y[i], air, defl[i], alt_c[i], course_c[i], speed_c[i],
-                                  beta_c[i], rate_ff[i], gains[i], consts[i, CONST_THROTTLE],
-                                  mass[i], jmat[i], area[i], span[i], chord[i], cg[i], bp,
-                                  bp_off[k], meta, tstart[k], tstart[k + 1], vals, lo[i], hi[i],
-                                  integ[i], dt, work, dcmd)  # fmt: skip
-                for j in range(3):
-                    surf_cmd[i, j] = dcmd[j]
-                thr_cmd[i] = min(max(thr, 0.0), 1.0)
-            # Actuators: clamp the command, exact first order, rate limit, clamp.
-            for j in range(3):
-                target = min(max(surf_cmd[i, j], lo[i, j]), hi[i, j])
-                change = (target - defl[i, j]) * -math.expm1(-dt / act_tau[i, j])
-                lim = act_rate[i, j] * dt
-                change = min(max(change, -lim), lim)
-                defl[i, j] = min(max(defl[i, j] + change, lo[i, j]), hi[i, j])
-            target = min(max(thr_cmd[i], 0.0), 1.0) * max_thrust[i]
-            thrust[i] = thrust[i] + (target - thrust[i]) * -math.expm1(-dt / eng_tau[i])
-            tc = rk4_vehicle(t, y[i], dt, defl[i], thrust[i], area[i], span[i], chord[i], cg[i],
-                             bp, bp_off[k], meta, tstart[k], tstart[k + 1], vals, mass[i],
-                             jmat[i], jinv[i], earth, wind, wind_extra[i], scratch)  # fmt: skip
-            if not np.isnan(tc):
-                crashed[i] = True
-                crash_t[i] = tc
+    for c in numba.prange(n_chunks):
+        _fly_rows(c * n // n_chunks, (c + 1) * n // n_chunks, n_steps, t0, dt, closed_loop, y,
+                  defl, thrust, surf_cmd, thr_cmd, integ, crashed, crash_t, active, kind, alt_c,
+                  course_c, speed_c, beta_c, rate_ff, gains, consts, lo, hi, act_tau, act_rate,
+                  max_thrust, eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, bp, bp_off,
+                  meta, tstart, vals, earth, wind, wind_extra)  # fmt: skip
+
+
+def advance(*args, parallel: bool | None = None) -> None:
+    """Run the closed loop in place: the arguments of :func:`_advance`, in its order
+    (``n_steps, t0, dt, closed_loop``, then the state, command, parameter and table arrays).
+
+    ``parallel``: None chooses by batch size (``PARALLEL_MIN_VEHICLES``); True/False force it.
+    Both paths give bit-identical results.
+    """
+    n = args[4].shape[0]
+    if parallel is None:
+        parallel = n >= PARALLEL_MIN_VEHICLES
+    threads = numba.get_num_threads()
+    if not parallel or threads < 2 or n < 2:
+        _advance(*args)
+        return
+    _advance_parallel(min(n, threads * CHUNKS_PER_THREAD), *args)

@@ -40,7 +40,7 @@ from counter_cli.vehicles.rigid_body import (
     NSTATE,
     CoefficientAero,
     MassProperties,
-    _rot_inv,
+    _rot_inv_at,
     air_data_many,
     air_data_scalar,
     coefficient_aero_many,
@@ -122,10 +122,10 @@ def _finish_vehicle(y_old, y_new, t, dt, earth, tmp3, tmp3b):
     for j in range(6, 10):
         y_new[j] *= qn
     ground = earth[EARTH_GROUND]
-    alt_new = altitude_scalar(y_new[0:3], earth)
+    alt_new = altitude_scalar(y_new, earth)  # reads [0:3]; no slice views
     if alt_new > ground:
         return np.nan
-    alt_old = altitude_scalar(y_old[0:3], earth)
+    alt_old = altitude_scalar(y_old, earth)
     frac = 0.0
     if alt_old > alt_new:
         frac = min(max((alt_old - ground) / (alt_old - alt_new), 0.0), 1.0)
@@ -141,7 +141,7 @@ def _finish_vehicle(y_old, y_new, t, dt, earth, tmp3, tmp3b):
         tmp3[0] = 0.0
         tmp3[1] = 0.0
         tmp3[2] = earth[EARTH_OMEGA]
-        _rot_inv(y_new[6:10], tmp3, tmp3b)
+        _rot_inv_at(y_new, 6, tmp3, tmp3b)
         y_new[10] = tmp3b[0]
         y_new[11] = tmp3b[1]
         y_new[12] = tmp3b[2]

@@ -236,28 +236,42 @@ def wind_params(
 
 
 # --- compiled per-vehicle kernels -----------------------------------------------------------
-@numba.njit(cache=True, inline="always")
+# The kernels index the quaternion inside the state row (offset ``o``) instead of slicing it:
+# a slice is an array view with reference-count traffic on every call.
+@numba.njit(cache=True)
+def _rot_at(q, o, v, out):
+    """out = C(q) v for the unit quaternion ``q[o:o+4]`` (scalar first)."""
+    w, x, y, z = q[o], q[o + 1], q[o + 2], q[o + 3]
+    tx = 2.0 * (y * v[2] - z * v[1])
+    ty = 2.0 * (z * v[0] - x * v[2])
+    tz = 2.0 * (x * v[1] - y * v[0])
+    out[0] = v[0] + w * tx + (y * tz - z * ty)
+    out[1] = v[1] + w * ty + (z * tx - x * tz)
+    out[2] = v[2] + w * tz + (x * ty - y * tx)
+
+
+@numba.njit(cache=True)
+def _rot_inv_at(q, o, v, out):
+    """out = C(q)^T v for the unit quaternion ``q[o:o+4]``."""
+    w, x, y, z = q[o], -q[o + 1], -q[o + 2], -q[o + 3]
+    tx = 2.0 * (y * v[2] - z * v[1])
+    ty = 2.0 * (z * v[0] - x * v[2])
+    tz = 2.0 * (x * v[1] - y * v[0])
+    out[0] = v[0] + w * tx + (y * tz - z * ty)
+    out[1] = v[1] + w * ty + (z * tx - x * tz)
+    out[2] = v[2] + w * tz + (x * ty - y * tx)
+
+
+@numba.njit(cache=True)
 def _rot(q, v, out):
     """out = C(q) v for unit q (scalar first)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    tx = 2.0 * (y * v[2] - z * v[1])
-    ty = 2.0 * (z * v[0] - x * v[2])
-    tz = 2.0 * (x * v[1] - y * v[0])
-    out[0] = v[0] + w * tx + (y * tz - z * ty)
-    out[1] = v[1] + w * ty + (z * tx - x * tz)
-    out[2] = v[2] + w * tz + (x * ty - y * tx)
+    _rot_at(q, 0, v, out)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _rot_inv(q, v, out):
     """out = C(q)^T v for unit q."""
-    w, x, y, z = q[0], -q[1], -q[2], -q[3]
-    tx = 2.0 * (y * v[2] - z * v[1])
-    ty = 2.0 * (z * v[0] - x * v[2])
-    tz = 2.0 * (x * v[1] - y * v[0])
-    out[0] = v[0] + w * tx + (y * tz - z * ty)
-    out[1] = v[1] + w * ty + (z * tx - x * tz)
-    out[2] = v[2] + w * tz + (x * ty - y * tx)
+    _rot_inv_at(q, 0, v, out)
 
 
 @numba.njit(cache=True)
@@ -268,7 +282,7 @@ def air_data_scalar(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp):
     wind (from a wind field) for this vehicle. ``c_tmp (3,3)``, ``v_tmp``, ``r_tmp (3,)`` are
     scratch buffers (kernels allocate them once).
     """
-    alt = dcm_e_from_ned_scalar(y[0:3], earth, c_tmp)  # c_tmp = C_E_from_NED
+    alt = dcm_e_from_ned_scalar(y, earth, c_tmp)  # c_tmp = C_E_from_NED (reads y[0:3])
     t_k, p_pa, rho, a = us76_scalar(alt)
     # Wind in local ENU, then in NED, then in E.
     we, wn, wu = wind_extra[0], wind_extra[1], wind_extra[2]
@@ -285,7 +299,7 @@ def air_data_scalar(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp):
     # v_air_E = vel - C_E_from_NED [wn, we, -wu]
     for i in range(3):
         v_tmp[i] = y[3 + i] - (c_tmp[i, 0] * wn + c_tmp[i, 1] * we - c_tmp[i, 2] * wu)
-    _rot_inv(y[6:10], v_tmp, r_tmp)  # air-relative velocity in body axes
+    _rot_inv_at(y, 6, v_tmp, r_tmp)  # air-relative velocity in body axes
     u, v, w = r_tmp[0], r_tmp[1], r_tmp[2]
     vt = math.sqrt(u * u + v * v + w * w)
     out[AIR_ALT] = alt
@@ -310,13 +324,13 @@ def air_data_scalar(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp):
         v_tmp[0] = 0.0
         v_tmp[1] = 0.0
         v_tmp[2] = earth[EARTH_OMEGA]
-        _rot_inv(y[6:10], v_tmp, r_tmp)
+        _rot_inv_at(y, 6, v_tmp, r_tmp)
         out[AIR_P_REL] = y[10] - r_tmp[0]
         out[AIR_Q_REL] = y[11] - r_tmp[1]
         out[AIR_R_REL] = y[12] - r_tmp[2]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _coef(aero, k, ph, qh, rh):
     d = AERO_DAMP + 3 * k
     return aero[AERO_C0 + k] + aero[d] * ph + aero[d + 1] * qh + aero[d + 2] * rh
@@ -355,34 +369,39 @@ def coefficient_aero_scalar(air, aero, fm):
 @numba.njit(cache=True)
 def derivative_scalar(y, fm, mass, jmat, jinv, earth, dy, g_tmp, f_tmp):
     """Write ``dy/dt (13,)`` of one vehicle given body force/moment ``fm (6,)``."""
-    q = y[6:10]
-    _rot(q, fm[0:3], f_tmp)  # force in E
-    gravity_e_scalar(y[0:3], earth, g_tmp)
+    derivative_at(y, fm, mass, jmat, jinv, earth, dy, 0, g_tmp, f_tmp)
+
+
+@numba.njit(cache=True)
+def derivative_at(y, fm, mass, jmat, jinv, earth, dy, o, g_tmp, f_tmp):
+    """:func:`derivative_scalar` writing ``dy[o:o+13]`` (a stage row of a flat RK4 buffer)."""
+    _rot_at(y, 6, fm, f_tmp)  # force in E (fm[0:3])
+    gravity_e_scalar(y, earth, g_tmp)  # reads y[0:3]
     om = earth[EARTH_OMEGA] if earth[EARTH_KIND] != KIND_FLAT else 0.0
     inv_m = 1.0 / mass
-    dy[0] = y[3]
-    dy[1] = y[4]
-    dy[2] = y[5]
+    dy[o] = y[3]
+    dy[o + 1] = y[4]
+    dy[o + 2] = y[5]
     # Coriolis -2 Ω × v with Ω = (0, 0, om).
-    dy[3] = g_tmp[0] + f_tmp[0] * inv_m + 2.0 * om * y[4]
-    dy[4] = g_tmp[1] + f_tmp[1] * inv_m - 2.0 * om * y[3]
-    dy[5] = g_tmp[2] + f_tmp[2] * inv_m
-    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    dy[o + 3] = g_tmp[0] + f_tmp[0] * inv_m + 2.0 * om * y[4]
+    dy[o + 4] = g_tmp[1] + f_tmp[1] * inv_m - 2.0 * om * y[3]
+    dy[o + 5] = g_tmp[2] + f_tmp[2] * inv_m
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
     wx, wy, wz = y[10], y[11], y[12]
     # ½ q ⊗ [0, ω] - ½ [0, 0, 0, om] ⊗ q
-    dy[6] = 0.5 * (-qx * wx - qy * wy - qz * wz) + 0.5 * om * qz
-    dy[7] = 0.5 * (qw * wx + qy * wz - qz * wy) + 0.5 * om * qy
-    dy[8] = 0.5 * (qw * wy - qx * wz + qz * wx) - 0.5 * om * qx
-    dy[9] = 0.5 * (qw * wz + qx * wy - qy * wx) - 0.5 * om * qw
+    dy[o + 6] = 0.5 * (-qx * wx - qy * wy - qz * wz) + 0.5 * om * qz
+    dy[o + 7] = 0.5 * (qw * wx + qy * wz - qz * wy) + 0.5 * om * qy
+    dy[o + 8] = 0.5 * (qw * wy - qx * wz + qz * wx) - 0.5 * om * qx
+    dy[o + 9] = 0.5 * (qw * wz + qx * wy - qy * wx) - 0.5 * om * qw
     hx = jmat[0, 0] * wx + jmat[0, 1] * wy + jmat[0, 2] * wz
     hy = jmat[1, 0] * wx + jmat[1, 1] * wy + jmat[1, 2] * wz
     hz = jmat[2, 0] * wx + jmat[2, 1] * wy + jmat[2, 2] * wz
     mx = fm[3] - (wy * hz - wz * hy)
     my = fm[4] - (wz * hx - wx * hz)
     mz = fm[5] - (wx * hy - wy * hx)
-    dy[10] = jinv[0, 0] * mx + jinv[0, 1] * my + jinv[0, 2] * mz
-    dy[11] = jinv[1, 0] * mx + jinv[1, 1] * my + jinv[1, 2] * mz
-    dy[12] = jinv[2, 0] * mx + jinv[2, 1] * my + jinv[2, 2] * mz
+    dy[o + 10] = jinv[0, 0] * mx + jinv[0, 1] * my + jinv[0, 2] * mz
+    dy[o + 11] = jinv[1, 0] * mx + jinv[1, 1] * my + jinv[1, 2] * mz
+    dy[o + 12] = jinv[2, 0] * mx + jinv[2, 1] * my + jinv[2, 2] * mz
 
 
 # --- batch wrappers (one compiled loop over vehicles) ---------------------------------------
