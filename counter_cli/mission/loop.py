@@ -113,6 +113,14 @@ class Agent:
     def has(self, role: str) -> bool:
         return role in self.spec.roles
 
+    @property
+    def searcher(self) -> bool:
+        return "search" in self.spec.roles
+
+    @property
+    def looker(self) -> bool:
+        return not LOOK_ROLES.isdisjoint(self.spec.roles)
+
 
 def road_axis(road_geom, xy: np.ndarray, radius_m: float = 40.0):
     """Direction of a road near a point and the point's foot on the road's centre line:
@@ -591,19 +599,21 @@ class MissionLoop:
                     self.targets.length_m, self.targets.width_m)
             else:  # nothing in view: the grades are never read
                 can_detect = can_ident = np.zeros_like(vis.visible)
+            any_seen = bool(vis.visible.any())
             for k, a in enumerate(group):
+                # (rows of this step's fresh arrays: kept as they are, never written to)
                 seen = vis.visible[k]
-                if a.has("search"):
+                if any_seen and a.searcher:
                     self._detect(a, np.flatnonzero(seen & can_detect[k]))
-                if LOOK_ROLES & set(a.spec.roles):
+                if a.looker:
                     prev = self.prev_vis.get(a.id)
-                    if prev is not None:
+                    if prev is not None and prev.any():
                         taken = atr.look_taken(prev, seen)
                         for j in np.flatnonzero(taken):
                             self._look(a, int(j), bool(self.prev_ident[a.id][j]),
                                        float(self.prev_heading[a.row]))
-                    self.prev_vis[a.id] = seen.copy()
-                    self.prev_ident[a.id] = can_ident[k].copy()
+                    self.prev_vis[a.id] = seen
+                    self.prev_ident[a.id] = can_ident[k]
         self.prev_heading = heading
 
     def _detect(self, a: Agent, seen: np.ndarray) -> None:
