@@ -277,8 +277,8 @@ def test_cli_run_prints_the_summary(world, tmp_path):
 
 
 def test_fidelity_more_mavs_identify_more_and_wind_identifies_less(world, tmp_path):
-    """A small scenario (four targets, 200 s): the trend the 20-seed table in docs/mission.md
-    shows, on one seed."""
+    """A small scenario (four targets, 200 s), 20 seeds per cell: the fraction identified
+    rises with the number of MAVs and falls with the wind (docs/mission.md has the table)."""
     from counter_cli.mission.study import fidelity_table
     from counter_cli.targets.stage import place_targets
 
@@ -300,9 +300,10 @@ def test_fidelity_more_mavs_identify_more_and_wind_identifies_less(world, tmp_pa
     m = tmp_path / "study.toml"
     m.write_text(text)
     common = dict(mission=m, city=world / "city.glb", roads=world / "roads.geojson",
-                  targets=four, work=tmp_path, seeds=[0], duration_s=200.0)
+                  targets=four, work=tmp_path, seeds=range(20), duration_s=200.0)
     calm = fidelity_table(carried_counts=[1, 4], wind_speeds_m_s=[0.0], **common)
-    windy = fidelity_table(carried_counts=[4], wind_speeds_m_s=[10.0], **common)
+    windy = fidelity_table(carried_counts=[4], wind_speeds_m_s=[8.0], **common)
+    assert [r["runs"] for r in calm + windy] == [20, 20, 20]
     one, four_mavs = calm[0]["mean_fraction"], calm[1]["mean_fraction"]
     assert four_mavs > one
     assert windy[0]["mean_fraction"] < four_mavs
