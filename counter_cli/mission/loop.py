@@ -31,13 +31,13 @@ from typing import Any
 import numpy as np
 import shapely
 
-from counter_cli import frames
 from counter_cli.city.model import City
 from counter_cli.mission import assignment as asg
 from counter_cli.mission import behaviours as bh
 from counter_cli.mission.comms import Comms
 from counter_cli.mission.dubins import heading_vector, path_to_standoff
 from counter_cli.mission.mission_file import Mission, VehicleSpec
+from counter_cli.mission.pose import attitudes
 from counter_cli.mission.runfiles import PHASES, TrajectoryLog
 from counter_cli.mission.search import search_route, split_area
 from counter_cli.mission.tasks import MACHINES, Beliefs
@@ -571,9 +571,8 @@ class MissionLoop:
     # --- sensing --------------------------------------------------------------------------
     def _sense(self) -> None:
         y = self.sim.y
-        q = frames.quat_ned_from_frd(y[:, 6:10])
-        yaw, _pitch, _roll = frames.euler321_from_quat(q)
-        heading = np.mod(np.degrees(yaw), 360.0)
+        q, att = attitudes(y)
+        heading = att[:, 2]
         self.footprints = np.full((len(self.agents), 4, 2), np.nan)
         self.sensor_on = np.zeros(len(self.agents), bool)
         nt = len(self.targets)
@@ -1096,7 +1095,7 @@ class MissionLoop:
     # --- logging --------------------------------------------------------------------------
     def record(self) -> None:
         y = self.sim.y.copy()  # the simulation integrates in place: log copies, not views
-        yaw, pitch, roll = frames.euler321_from_quat(frames.quat_ned_from_frd(y[:, 6:10]))
+        _q, att = attitudes(y)
         airspeed = self.sim.air()[:, AIR_VT]
         n = len(self.agents)
         batt = np.array([1.0 if self.phase[a.row] == STOWED else
@@ -1106,8 +1105,8 @@ class MissionLoop:
         fp = getattr(self, "footprints", np.full((n, 4, 2), np.nan))
         on = getattr(self, "sensor_on", np.zeros(n, bool))
         self.log.append(
-            self.t, x_m=y[:, 0], y_m=y[:, 1], z_m=y[:, 2], roll_deg=np.degrees(roll),
-            pitch_deg=np.degrees(pitch), heading_deg=np.mod(np.degrees(yaw), 360.0),
+            self.t, x_m=y[:, 0], y_m=y[:, 1], z_m=y[:, 2], roll_deg=att[:, 0],
+            pitch_deg=att[:, 1], heading_deg=att[:, 2],
             airspeed_mps=np.where(self.phase == FLYING, airspeed, 0.0), battery_frac=batt,
             phase=self.phase.astype(np.int8), sensor_on=on.astype(np.uint8), footprint_xy_m=fp,
             target_state=self.beliefs.of("ground").astype(np.int8),
