@@ -11,6 +11,9 @@ ground), and whenever the camera is not above the ground.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from counter_cli.sensors.footprint_ellipse import EllipseFootprint, ellipse_footprint
@@ -24,13 +27,21 @@ from counter_cli.sensors.model import Sensor
 Footprint = EllipseFootprint | TrapezoidFootprint | StateEllipseFootprint
 
 
+@numba.njit(cache=True)
+def _roll_within(q, limit_deg, out):
+    for i in range(q.shape[0]):
+        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        # The 3-2-1 roll of frames.euler321_from_quat (without the yaw and pitch).
+        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        out[i] = abs(math.degrees(roll)) <= limit_deg
+
+
 def sensor_on(sensor: Sensor, q_ned_from_frd: np.ndarray) -> np.ndarray:
     """(n,) bool: ``|roll| <= roll_limit_deg`` for attitudes ``(n, 4)``."""
-    q = np.asarray(q_ned_from_frd, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    # The 3-2-1 roll of frames.euler321_from_quat, without the yaw and pitch it also computes.
-    roll_deg = np.degrees(np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
-    return np.abs(roll_deg) <= sensor.roll_limit_deg
+    q = np.ascontiguousarray(q_ned_from_frd, dtype=np.float64).reshape(-1, 4)
+    out = np.empty(q.shape[0], dtype=np.bool_)
+    _roll_within(q, float(sensor.roll_limit_deg), out)
+    return out
 
 
 def compute_footprint(

@@ -121,7 +121,7 @@ def trapezoid_footprint(
     q = np.ascontiguousarray(q_ned_from_frd, dtype=np.float64).reshape(-1, 4)
     n = len(pos)
     dirs, offset = _camera_rays(camera)
-    on_out = np.array(np.broadcast_to(on, (n,)), dtype=np.bool_)
+    on_out = np.array(on, dtype=np.bool_).reshape(n)  # a copy: the kernel narrows it
     corners = np.empty((n, 4, 2))
     hit = np.empty((n, 4), dtype=np.bool_)
     cam = np.empty((n, 3))

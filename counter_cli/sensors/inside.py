@@ -10,17 +10,23 @@ from __future__ import annotations
 
 import numpy as np
 
+_KERNELS = None
+
 
 def _kernels():
-    from counter_cli.sensors import _kernels as k
+    global _KERNELS
+    if _KERNELS is None:
+        from counter_cli.sensors import _kernels as k
 
-    return k._in_polygons, k._in_focal, k._in_conics
+        _KERNELS = (k._in_polygons, k._in_focal, k._in_conics)
+    return _KERNELS
 
 
 def _prep(on: np.ndarray, pts_xy: np.ndarray, n: int):
-    pts = np.ascontiguousarray(np.asarray(pts_xy, dtype=np.float64).reshape(-1, 2))
+    pts = np.asarray(pts_xy, dtype=np.float64).reshape(-1, 2)
     out = np.zeros((n, len(pts)), dtype=np.bool_)
-    return np.ascontiguousarray(on, dtype=np.bool_), pts[:, 0].copy(), pts[:, 1].copy(), out
+    px, py = np.ascontiguousarray(pts.T)  # x and y rows, each contiguous
+    return np.ascontiguousarray(on, dtype=np.bool_), px, py, out
 
 
 def points_in_polygons(poly_xy: np.ndarray, on: np.ndarray, pts_xy: np.ndarray) -> np.ndarray:
