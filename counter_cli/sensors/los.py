@@ -14,7 +14,10 @@ Two backends give the same answers:
   grid over their bounding boxes and a slab test against each box;
   no extra dependency (trimesh's own triangle intersector would need ``rtree``).
 
-``backend="auto"`` takes embree when it imports, else numba.
+``backend="auto"`` takes embree when it imports, else numba. Batches of fewer than
+:attr:`LineOfSight.small_batch` segments go to the compiled test whatever the backend: for a
+few segments (a mission step) it answers in about a third of the time of an embree call, whose
+fixed cost dominates there; large batches go to embree, which is faster per segment.
 """
 
 from __future__ import annotations
@@ -203,6 +206,8 @@ class LineOfSight:
 
     Attributes:
         backend: "embree" or "numba".
+        small_batch: batches with fewer segments to cast use the compiled test (see the
+            module docstring); 0 sends every batch to the backend.
         n_triangles: triangles in the scene.
         tol_m: hits closer than this to either end of a segment are ignored, metres.
     """
@@ -218,6 +223,7 @@ class LineOfSight:
         if backend == "embree" and not embree_available():
             raise ValueError("the embree backend needs the embreex package")
         self.backend = backend
+        self.small_batch = 64
         self.tol_m = float(tol_m)
         tris = [np.asarray(b.vertices_enu_m, float)[np.asarray(b.faces, np.int64)] for b in blds]
         tris = [t for t in tris if len(t)]
@@ -268,7 +274,7 @@ class LineOfSight:
             return vis
         rest = np.flatnonzero(~vis)
         org, end = org[rest], end[rest]
-        if self._embree is None:
+        if self._embree is None or len(rest) < self.small_batch:
             blocked = np.zeros(len(org), dtype=np.bool_)
             _segments_blocked(org, end, self._tri, self._box, self._start, *self._grid,
                               self.tol_m, blocked)

@@ -103,6 +103,7 @@ BACKENDS = ["numba", pytest.param("embree", marks=pytest.mark.skipif(
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_line_of_sight_hidden_and_visible_between_two_buildings(backend):
     los = LineOfSight(scene(), backend=backend)
+    los.small_batch = 0  # every batch to the backend under test, however small
     assert los.backend == backend and los.n_triangles == 36
     org = np.array([
         [0.0, 0.0, 20.0],   # west of A, below its roof
@@ -193,6 +194,24 @@ def test_numba_backend_equals_brute_force_including_segments_leaving_the_city():
     want = ~_brute_force_blocked(org, tgt, tris)
     assert 0.05 < want.mean() < 0.95
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("small_batch", [0, 64, 10_000])
+def test_small_batches_on_the_compiled_path_give_the_backend_answers(small_batch):
+    if not embree_available():
+        pytest.skip("embreex not installed")
+    city = scene()
+    tris = np.concatenate([b.vertices_enu_m[b.faces] for b in city.buildings])
+    rng = np.random.default_rng(3)
+    org = np.column_stack([rng.uniform(-70, 70, (200, 2)), rng.uniform(5, 40, 200)])
+    tgt = np.column_stack([rng.uniform(-70, 70, (200, 2)), np.ones(200)])
+    los = LineOfSight(city, backend="embree")
+    los.small_batch = small_batch
+    want = ~_brute_force_blocked(org, tgt, tris)
+    got = np.concatenate([los.visible_segments(org[k:k + 5], tgt[k:k + 5])
+                          for k in range(0, 200, 5)])
+    assert 0.05 < want.mean() < 0.95
+    assert (got != want).sum() <= (1 if small_batch == 0 else 0)
 
 
 @pytest.mark.parametrize("backend", ["numba", "embree"])
