@@ -24,6 +24,7 @@ Randomness: one generator per consumer, spawned from the run's seed in a fixed o
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,6 +39,7 @@ from counter_cli.mission.comms import Comms
 from counter_cli.mission.dubins import heading_vector, path_to_standoff
 from counter_cli.mission.mission_file import Mission, VehicleSpec
 from counter_cli.mission.pose import attitudes
+from counter_cli.mission.route_guidance import TeamGuidance
 from counter_cli.mission.runfiles import PHASES, TrajectoryLog
 from counter_cli.mission.search import search_route, split_area
 from counter_cli.mission.tasks import MACHINES, Beliefs
@@ -52,7 +54,6 @@ from counter_cli.targets.model import TargetSet
 from counter_cli.vehicles.aircraft import Fleet
 from counter_cli.vehicles.control_common import Commands
 from counter_cli.vehicles.fly import Simulation
-from counter_cli.vehicles.guidance import line_course, loiter_course
 from counter_cli.vehicles.rigid_body import AIR_VT
 from counter_cli.vehicles.trim import state_for, trim_level
 from counter_cli.vehicles.vehicle_file import Vehicle
@@ -71,6 +72,7 @@ class Route:
     cyclic: bool = False
     leg: int = 1
     done: bool = False
+    uid: int = field(default_factory=itertools.count().__next__)  # identifies its waypoints
 
 
 @dataclass
@@ -211,6 +213,7 @@ class MissionLoop:
             target_ids=list(targets.ids), target_xy_m=self.txy,
             target_heading_deg=np.asarray(targets.heading_deg, float),
             target_states=list(self.machine.states))
+        self._team_guidance: TeamGuidance | None = None
         self.next_plan_s = 0.0
         self.next_status_s = 0.0
         self.next_link_s = 0.0
@@ -319,60 +322,26 @@ class MissionLoop:
     def _guidance(self) -> Commands:
         n = len(self.agents)
         y = self.sim.y
-        pos = y[:, :3]
-        alt = np.array([a.alt_m for a in self.agents])
-        speed = np.array([a.spec.speed_m_s for a in self.agents])
+        if self._team_guidance is None:
+            rows = []
+            for a in self.agents:
+                g = a.airframe.guidance
+                rows.append([g["path_gain_per_m"], math.radians(g["course_approach_deg"]),
+                             max(g["loiter_radius_m"], a.spec.turn_radius_m), g["orbit_gain"]])
+            self._team_guidance = TeamGuidance(np.array(rows))
+            self._alt_default = np.array([a.alt_m for a in self.agents])
+            self._speed = np.array([a.spec.speed_m_s for a in self.agents])
+        flying = self.phase == FLYING
+        routes = []
+        for a in self.agents:
+            if flying[a.row] and a.route is None:  # nothing to fly: orbit where it is
+                a.route = Route(y[a.row, :3].copy()[None, :], done=True)
+            routes.append(a.route if flying[a.row] else None)
+        alt = self._alt_default.copy()
         course = np.arctan2(y[:, 3], y[:, 4])
         rate = np.zeros(n)
-        orbit, line = [], []
-        for a in self.agents:
-            if self.phase[a.row] != FLYING:
-                continue
-            r = a.route
-            if r is None:
-                a.route = r = Route(pos[a.row].copy()[None, :], done=True)
-            (orbit if len(r.wp) < 2 or r.done else line).append(a)
-        # Lines, all vehicles in one call per round: a vehicle past the end of its leg
-        # (along-track fraction >= 1) switches to the next and is evaluated again.
-        todo = line
-        for _ in range(max((len(a.route.wp) for a in line), default=0)):
-            if not todo:
-                break
-            g = [a.airframe.guidance for a in todo]
-            rows = np.array([a.row for a in todo])
-            k = [len(a.route.wp) for a in todo]
-            s = np.array([a.route.wp[(a.route.leg - 1) % len(a.route.wp)] for a in todo])
-            e = np.array([a.route.wp[a.route.leg % len(a.route.wp)] for a in todo])
-            c, _x, along = line_course(pos[rows], s, e,
-                                       np.array([gg["path_gain_per_m"] for gg in g]),
-                                       np.radians([gg["course_approach_deg"] for gg in g]))
-            again = []
-            for i, a in enumerate(todo):
-                r = a.route
-                if along[i] < 1.0:
-                    course[a.row] = c[i]
-                    alt[a.row] = e[i, 2]
-                    continue
-                if r.cyclic:
-                    r.leg = (r.leg + 1) % k[i]  # leg 0 flies from the last waypoint to the first
-                elif r.leg + 1 < k[i]:
-                    r.leg += 1
-                else:
-                    r.done = True
-                    alt[a.row] = r.wp[-1, 2]  # the orbit about the last point starts next step
-                    continue
-                again.append(a)
-            todo = again
-        if orbit:
-            rows = np.array([a.row for a in orbit])
-            centre = np.array([a.route.wp[-1] for a in orbit])
-            rad = np.array([max(a.airframe.guidance["loiter_radius_m"], a.spec.turn_radius_m)
-                            for a in orbit])
-            gain = np.array([a.airframe.guidance["orbit_gain"] for a in orbit])
-            course[rows] = loiter_course(pos[rows], centre, rad, gain, np.ones(len(orbit)))
-            rate[rows] = np.hypot(y[rows, 3], y[rows, 4]) / rad
-            alt[rows] = centre[:, 2]
-        return Commands(alt, course, speed, np.zeros(n), rate)
+        self._team_guidance.commands(routes, y, flying, alt, course, rate)
+        return Commands(alt, course, self._speed.copy(), np.zeros(n), rate)
 
     # --- the step -------------------------------------------------------------------------
     def run(self) -> None:

@@ -1,0 +1,114 @@
+"""Route following for the whole team in one compiled call per major step.
+
+Each flying vehicle follows its route (:class:`counter_cli.mission.loop.Route`): straight legs
+by the vector field of :func:`counter_cli.vehicles.guidance.line_course`, switching to the next
+leg when the along-track fraction reaches 1 (cyclic routes wrap; others end, ``done``), and an
+orbit about the last waypoint (:func:`counter_cli.vehicles.guidance.loiter_course`, clockwise,
+with the course-rate feed-forward ``V_g / R``) once a route is done or has a single point.
+The per-vehicle arithmetic is that of those two functions; here it runs for every vehicle in
+one numba loop because the mission asks every 0.1 s for a handful of vehicles, where numpy's
+per-call overhead dominated.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+# Per-vehicle gains row: path gain (1/m), course approach angle chi_inf (rad), orbit radius (m),
+# orbit gain.
+G_PATH, G_CHI_INF, G_RADIUS, G_ORBIT = range(4)
+
+
+@numba.njit(cache=True, inline="always")
+def _line(px, py, sx, sy, ex, ey, path_gain, chi_inf):
+    # guidance.line_course for one vehicle: (course rad, along-track fraction)
+    qx, qy = ex - sx, ey - sy
+    length = max(math.hypot(qx, qy), 1e-9)
+    qe, qn = qx / length, qy / length
+    chi_q = math.atan2(qe, qn)
+    re, rn = px - sx, py - sy
+    cross = re * qn - rn * qe  # positive to the right of the direction of travel
+    along = (re * qe + rn * qn) / length
+    return chi_q - chi_inf * (2.0 / math.pi) * math.atan(path_gain * cross), along
+
+
+@numba.njit(cache=True)
+def _follow(pos, vel, wp, wp_start, leg, cyclic, done, flying, gains, alt, course, rate):
+    for i in range(pos.shape[0]):
+        if not flying[i]:
+            continue
+        a, b = wp_start[i], wp_start[i + 1]
+        k = b - a
+        px, py = pos[i, 0], pos[i, 1]
+        if k < 2 or done[i]:
+            # guidance.loiter_course about the last point, direction +1 (clockwise)
+            cx, cy = wp[b - 1, 0], wp[b - 1, 1]
+            de, dn = px - cx, py - cy
+            d = math.hypot(de, dn)
+            r = gains[i, G_RADIUS]
+            course[i] = math.atan2(de, dn) + (
+                0.5 * math.pi + math.atan(gains[i, G_ORBIT] * (d - r) / r))
+            rate[i] = math.hypot(vel[i, 0], vel[i, 1]) / r
+            alt[i] = wp[b - 1, 2]
+            continue
+        for _ in range(k):
+            s = a + (leg[i] - 1) % k
+            e = a + leg[i] % k
+            c, along = _line(px, py, wp[s, 0], wp[s, 1], wp[e, 0], wp[e, 1],
+                             gains[i, G_PATH], gains[i, G_CHI_INF])
+            if along < 1.0:
+                course[i] = c
+                alt[i] = wp[e, 2]
+                break
+            if cyclic[i]:
+                leg[i] = (leg[i] + 1) % k  # leg 0 flies from the last waypoint to the first
+            elif leg[i] + 1 < k:
+                leg[i] += 1
+            else:
+                done[i] = True
+                alt[i] = wp[b - 1, 2]  # the orbit about the last point starts next step
+                break
+
+
+class TeamGuidance:
+    """Commands ``(alt_m, course_rad, course_rate_rad_s)`` for the team's routes.
+
+    Args:
+        gains: ``(n, 4)`` rows ``[path_gain_per_m, chi_inf_rad, orbit_radius_m, orbit_gain]``.
+
+    The routes' waypoints are packed into one array, repacked only when a vehicle's route
+    changes (routes carry a unique ``uid``; their waypoints are never edited in place); legs
+    and ``done`` flags are read from the routes and written back.
+    """
+
+    def __init__(self, gains: np.ndarray) -> None:
+        self.gains = np.ascontiguousarray(gains, dtype=np.float64)
+        self._key: tuple[int, ...] | None = None
+        self._wp = np.zeros((0, 3))
+        self._start = np.zeros(len(self.gains) + 1, dtype=np.int64)
+
+    def commands(self, routes: list, y: np.ndarray, flying: np.ndarray, alt: np.ndarray,
+                 course: np.ndarray, rate: np.ndarray) -> None:
+        """Write the commands of flying rows into ``alt``, ``course``, ``rate`` (n,), which
+        hold the defaults for the others; ``routes[i]`` is row i's route (None: not flying)."""
+        key = tuple(-1 if r is None else r.uid for r in routes)
+        if key != self._key:
+            wps = [np.zeros((0, 3)) if r is None else np.asarray(r.wp, np.float64).reshape(-1, 3)
+                   for r in routes]
+            self._wp = np.ascontiguousarray(np.concatenate(wps))
+            self._start = np.concatenate([[0], np.cumsum([len(w) for w in wps])]).astype(
+                np.int64)
+            self._key = key
+        leg = np.array([0 if r is None else r.leg for r in routes], dtype=np.int64)
+        cyclic = np.array([r is not None and r.cyclic for r in routes])
+        done = np.array([r is not None and r.done for r in routes])
+        _follow(np.ascontiguousarray(y[:, :3]), np.ascontiguousarray(y[:, 3:6]), self._wp,
+                self._start, leg, cyclic, done, np.ascontiguousarray(flying, dtype=np.bool_),
+                self.gains, alt, course, rate)
+        for r, lg, dn in zip(routes, leg, done, strict=True):
+            if r is not None:
+                r.leg = int(lg)
+                r.done = bool(dn)
