@@ -97,3 +97,18 @@ def test_broadcast_and_dead_nodes():
     rec = msgs[0].record()
     assert set(rec) == {"id", "type", "src", "dst", "via", "t_sent_s", "t_active_s", "status",
                         "payload"}
+
+
+def test_hop_answers_are_kept_between_moved_calls_only():
+    c = make(spec())
+    assert c.hop_ok("MAV-2", "ground")  # 100 m from the ground station: in range
+    c.positions["MAV-2"] = np.array([0.0, 900.0, 60.0])  # now out of the 300 m range
+    assert not c.hop_ok("MAV-2", "ground")  # before any moved(): every answer is fresh
+    c.moved()
+    c.positions["MAV-2"] = np.array([0.0, 100.0, 60.0])
+    assert c.hop_ok("MAV-2", "ground")  # asked after moved(): kept ...
+    c.positions["MAV-2"] = np.array([0.0, 900.0, 60.0])
+    assert c.hop_ok("MAV-2", "ground")  # ... until the next moved()
+    c.moved()
+    assert not c.hop_ok("MAV-2", "ground")
+    assert c.send(0.0, "MAV-2", "ground", "status", {})[0].via == "SUAV-1"
