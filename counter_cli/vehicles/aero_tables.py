@@ -17,7 +17,10 @@ nearest end (the table's end value is used, never extrapolated), so a vehicle th
 table envelope gets bounded, finite coefficients.
 
 Evaluation is one compiled (numba) loop over vehicles: each variable's interval index and
-fraction is found once per vehicle (bisection), then every term is a gather and a blend.
+fraction is found once per vehicle (bisection), then every term is a gather and a blend. The
+closed loop uses a merged form (:func:`compile_packed`, :func:`eval_merged`): the one-variable
+terms of each variable summed into one multi-column table, so each variable is located once and
+each (coefficient, rate) column blended once; equal to the term-by-term sum to rounding.
 """
 
 from __future__ import annotations
@@ -314,3 +317,172 @@ def parse_aero(doc: dict[str, Any], path: str | os.PathLike[str]) -> AeroTables:
             )
         )
     return AeroTables(bps, tuple(terms), str(p))
+
+
+# --- the closed loop's evaluator: terms merged per variable at pack time ---------------------
+# All terms that depend on one variable only (or on none) are merged, per variable, into one
+# table of "slot" columns, a slot being (coefficient, rate or none): 1-D terms over the same
+# breakpoints with the same slot add up exactly before interpolating (linear interpolation is
+# linear in the values), so a variable is located once and each of its slots is one blend.
+# Constant terms are summed per slot. Two-variable terms are kept and evaluated term by term.
+# The result equals the term-by-term sum of :func:`_eval` up to rounding (the order of the
+# additions differs). Located with a guess from the mean spacing (exact for evenly spaced
+# breakpoints, corrected by a local search otherwise), which gives the bisection's interval.
+N_SLOTS = 24  # 6 coefficients x (p, q, r, none)
+_H_CONST = 5 * 5  # header: 5 ints per variable, then the constants' 3, then the 2-D terms' 2
+_H_TWO = _H_CONST + 3
+_H_LEN = _H_TWO + 2
+
+
+def compile_packed(bp, bp_off, meta, tstart, vals) -> tuple[np.ndarray, np.ndarray]:
+    """The merged form ``(ci int64, cf float64)`` of packed table sets (:func:`pack_tables`).
+
+    Layout, per table set ``t`` at header ``h = ci[1 + t]`` (``ci[0]`` is the number of sets):
+    per variable ``v``, ``ci[h + 5 v : h + 5 v + 5]`` = (cf offset of ``[first breakpoint,
+    1 / mean spacing, breakpoints...]``, number of breakpoints, number of slots ``k``, ci offset
+    of the slot ids, cf offset of the ``(n, k)`` values); then (number of constant slots, ci
+    offset of their ids, cf offset of their values); then (number of two-variable terms, ci
+    offset of their ``meta`` rows).
+    """
+    n_sets = len(tstart) - 1
+    ci: list[int] = [n_sets] + [0] * n_sets
+    cf: list[float] = []
+    for t in range(n_sets):
+        h = len(ci)
+        ci[1 + t] = h
+        ci.extend([0] * _H_LEN)
+        terms = range(int(tstart[t]), int(tstart[t + 1]))
+        for v in range(len(VARIABLES)):
+            lo, hi = int(bp_off[t, v]), int(bp_off[t, v + 1])
+            n = hi - lo
+            one = [m for m in terms if meta[m, 1] == v and meta[m, 2] < 0]
+            slots = sorted({int(meta[m, 0]) * 4 + (int(meta[m, 3]) if meta[m, 3] >= 0 else 3)
+                            for m in one})  # fmt: skip
+            ci[h + 5 * v + 0] = len(cf)
+            b = np.asarray(bp[lo:hi], dtype=float)
+            cf.extend([b[0] if n else 0.0, (n - 1) / (b[-1] - b[0]) if n >= 2 else 0.0])
+            cf.extend(b.tolist())
+            ci[h + 5 * v + 1] = n
+            ci[h + 5 * v + 2] = len(slots)
+            ci[h + 5 * v + 3] = len(ci)
+            ci.extend(slots)
+            table = np.zeros((n, len(slots)))
+            for m in one:
+                s = slots.index(int(meta[m, 0]) * 4 + (int(meta[m, 3]) if meta[m, 3] >= 0 else 3))
+                table[:, s] += vals[int(meta[m, 4]):int(meta[m, 4]) + n]
+            ci[h + 5 * v + 4] = len(cf)
+            cf.extend(table.reshape(-1).tolist())
+        const: dict[int, float] = {}
+        for m in terms:
+            if meta[m, 1] < 0:
+                s = int(meta[m, 0]) * 4 + (int(meta[m, 3]) if meta[m, 3] >= 0 else 3)
+                const[s] = const.get(s, 0.0) + float(vals[int(meta[m, 4])])
+        ci[h + _H_CONST] = len(const)
+        ci[h + _H_CONST + 1] = len(ci)
+        ci.extend(sorted(const))
+        ci[h + _H_CONST + 2] = len(cf)
+        cf.extend(const[s] for s in sorted(const))
+        two = [m for m in terms if meta[m, 2] >= 0]
+        ci[h + _H_TWO] = len(two)
+        ci[h + _H_TWO + 1] = len(ci)
+        ci.extend(two)
+    return np.asarray(ci, dtype=np.int64), np.asarray(cf, dtype=float)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _locate(cf, o, n, xv):
+    """Interval index and fraction of ``xv`` in the breakpoint block at ``cf[o]`` (clamped)."""
+    if n < 2 or xv <= cf[o + 2]:
+        return 0, 0.0
+    if xv >= cf[o + 1 + n]:
+        return n - 2, 1.0
+    g = (xv - cf[o]) * cf[o + 1]
+    i = int(g) if g > 0.0 else 0
+    if i > n - 2:
+        i = n - 2
+    b = o + 2
+    while i > 0 and cf[b + i] > xv:
+        i -= 1
+    while i < n - 2 and cf[b + i + 1] <= xv:
+        i += 1
+    return i, (xv - cf[b + i]) / (cf[b + i + 1] - cf[b + i])
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _term2(m, meta, vals, ci, h, idx, frac):
+    """Value of the two-variable term ``meta[m]`` (without its rate) at located variables."""
+    i0, i1, off = meta[m, 1], meta[m, 2], meta[m, 4]
+    i, f = idx[i0], frac[i0]
+    j, g = idx[i1], frac[i1]
+    n1 = ci[h + 5 * i1 + 1]
+    r0 = off + i * n1
+    r1 = r0 + n1
+    lo_v = vals[r0 + j] + g * (vals[r0 + j + 1] - vals[r0 + j])
+    hi_v = vals[r1 + j] + g * (vals[r1 + j + 1] - vals[r1 + j])
+    return lo_v + f * (hi_v - lo_v)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def eval_merged(x, rates, ci, cf, t, meta, vals, out, acc, idx, frac):
+    """Coefficients ``out (6,)`` of table set ``t`` of the merged form (:func:`compile_packed`)
+    at variables ``x (5,)`` rad and non-dimensional rates ``(3,)``; the same lookups as
+    :func:`eval_one` (clamped edges). Scratch: ``acc (N_SLOTS,)``; ``idx (5,) int``,
+    ``frac (5,)`` are left holding the located variables (for :func:`slope_merged`)."""
+    h = ci[1 + t]
+    for s in range(N_SLOTS):
+        acc[s] = 0.0
+    nc, so, co = ci[h + _H_CONST], ci[h + _H_CONST + 1], ci[h + _H_CONST + 2]
+    for j in range(nc):
+        acc[ci[so + j]] = cf[co + j]
+    for v in range(5):
+        hv = h + 5 * v
+        i, f = _locate(cf, ci[hv], ci[hv + 1], x[v])
+        idx[v] = i
+        frac[v] = f
+        k, so = ci[hv + 2], ci[hv + 3]
+        d = ci[hv + 4] + i * k
+        for j in range(k):
+            a = cf[d + j]
+            acc[ci[so + j]] += a + f * (cf[d + k + j] - a)
+    n2, o2 = ci[h + _H_TWO], ci[h + _H_TWO + 1]
+    for j in range(n2):
+        m = ci[o2 + j]
+        r = meta[m, 3]
+        acc[meta[m, 0] * 4 + (r if r >= 0 else 3)] += _term2(m, meta, vals, ci, h, idx, frac)
+    for c in range(6):
+        out[c] = (acc[4 * c + 3] + acc[4 * c] * rates[0] + acc[4 * c + 1] * rates[1]
+                  + acc[4 * c + 2] * rates[2])  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def slope_merged(v, x_hi, x_lo, rates, ci, cf, t, meta, vals, out, acc, idx, frac):
+    """``out (6,)`` = the coefficients at variable ``v`` = ``x_hi`` minus those at ``x_lo``,
+    the other variables as located by the last :func:`eval_merged` (``idx``, ``frac``, kept).
+    Only the terms that use ``v`` are looked up."""
+    h = ci[1 + t]
+    hv = h + 5 * v
+    for s in range(N_SLOTS):
+        acc[s] = 0.0
+    i_keep, f_keep = idx[v], frac[v]
+    k, so = ci[hv + 2], ci[hv + 3]
+    n2, o2 = ci[h + _H_TWO], ci[h + _H_TWO + 1]
+    for side in range(2):
+        sign = 1.0 if side == 0 else -1.0
+        i, f = _locate(cf, ci[hv], ci[hv + 1], x_hi if side == 0 else x_lo)
+        idx[v] = i
+        frac[v] = f
+        d = ci[hv + 4] + i * k
+        for j in range(k):
+            a = cf[d + j]
+            acc[ci[so + j]] += sign * (a + f * (cf[d + k + j] - a))
+        for j in range(n2):
+            m = ci[o2 + j]
+            if meta[m, 1] == v or meta[m, 2] == v:
+                r = meta[m, 3]
+                acc[meta[m, 0] * 4 + (r if r >= 0 else 3)] += sign * _term2(m, meta, vals, ci,
+                                                                            h, idx, frac)
+    idx[v] = i_keep
+    frac[v] = f_keep
+    for c in range(6):
+        out[c] = (acc[4 * c + 3] + acc[4 * c] * rates[0] + acc[4 * c + 1] * rates[1]
+                  + acc[4 * c + 2] * rates[2])  # fmt: skip

@@ -29,7 +29,13 @@ import numba
 import numpy as np
 
 from counter_cli.vehicles import rigid_body as rb
-from counter_cli.vehicles.aero_tables import CONTROLS, eval_one, pack_tables
+from counter_cli.vehicles.aero_tables import (
+    CONTROLS,
+    N_SLOTS,
+    compile_packed,
+    eval_merged,
+    pack_tables,
+)
 from counter_cli.vehicles.integrate import _finish_vehicle
 from counter_cli.vehicles.vehicle_file import Vehicle
 
@@ -121,7 +127,42 @@ def _packed(fleet: Fleet):
     return cached
 
 
-@numba.njit(cache=True)
+def _merged(fleet: Fleet):
+    """``(ci, cf, meta, vals)``: the merged table form of the fleet's types (cached)."""
+    cached = fleet.__dict__.get("_merged_tables")
+    if cached is None:
+        bp, bp_off, meta, tstart, vals = _packed(fleet)
+        ci, cf = compile_packed(bp, bp_off, meta, tstart, vals)
+        cached = (ci, cf, meta, vals)
+        fleet.__dict__["_merged_tables"] = cached
+    return cached
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def wind_axes(air):
+    """``(cos α, sin α, cos β, sin β)`` from the air-relative body velocity of an air-data row.
+
+    Algebraically (``cos α = u / √(u² + w²)``, ``sin β = v / V``, ...) rather than by cosines of
+    the angles: the same values to rounding, without four transcendental calls per RK4 stage.
+    Where the angles are degenerate (``u = w = 0``; ``V = 0``) the cosines and sines of the
+    air data's angles are used, as before.
+    """
+    u, v, w, vt = air[rb.AIR_U], air[rb.AIR_V], air[rb.AIR_W], air[rb.AIR_VT]
+    uw = math.sqrt(u * u + w * w)
+    if uw > 0.0:
+        ca, sa = u / uw, w / uw
+    else:
+        a = air[rb.AIR_ALPHA]
+        ca, sa = math.cos(a), math.sin(a)
+    if vt > 0.0:
+        cb, sb = uw / vt, v / vt
+    else:
+        b = air[rb.AIR_BETA]
+        cb, sb = math.cos(b), math.sin(b)
+    return ca, sa, cb, sb
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
 def fm_from_coef(co, qs, ca, sa, cb, sb, thrust, b, c, cg, fm):
     """Body force and moment about the CG ``fm (6,)`` from coefficients ``co (6,)``, ``q̄ S``,
     the cosines and sines of α and β, and thrust."""
@@ -138,7 +179,7 @@ def fm_from_coef(co, qs, ca, sa, cb, sb, thrust, b, c, cg, fm):
     fm[5] = qs * b * co[5] - (rx * fy - ry * fx)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", _nrt=False)
 def table_inputs(air, defl, b, c, x, rates):
     """Table variables ``x (5,)`` (α, β, deflections) and non-dimensional rates ``(3,)``."""
     vt = air[rb.AIR_VT]
@@ -153,46 +194,63 @@ def table_inputs(air, defl, b, c, x, rates):
     rates[2] = air[rb.AIR_R_REL] * b / (2.0 * vs)
 
 
-@numba.njit(cache=True)
-def aero_fm_scalar(air, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0, t1, vals, co, fm,
-                   x, rates, idx, frac):  # fmt: skip
+@numba.njit(cache=True, inline="always", _nrt=False)
+def aero_fm_scalar(air, defl, thrust, area, b, c, cg, ci, cf, t, meta, vals, co, fm, x, rates,
+                   idx, frac, acc):  # fmt: skip
     """One vehicle: coefficients ``co (6,)`` and body force/moment about the CG ``fm (6,)``
-    from its air-data row, deflections ``(3,)`` and thrust; ``x, rates, idx, frac`` scratch."""
+    from its air-data row, deflections ``(3,)`` and thrust, with table set ``t`` of the merged
+    tables ``ci, cf, meta, vals`` (:func:`.aero_tables.compile_packed`); ``x, rates, idx,
+    frac, acc`` scratch."""
     table_inputs(air, defl, b, c, x, rates)
-    eval_one(x, rates, bp, bp_off, meta, t0, t1, vals, co, idx, frac)
+    eval_merged(x, rates, ci, cf, t, meta, vals, co, acc, idx, frac)
     qs = air[rb.AIR_QBAR] * area
-    ca, sa = math.cos(x[0]), math.sin(x[0])
-    cb, sb = math.cos(x[1]), math.sin(x[1])
+    ca, sa, cb, sb = wind_axes(air)
     fm_from_coef(co, qs, ca, sa, cb, sb, thrust, b, c, cg, fm)
 
 
 @numba.njit(cache=True)
-def _fm_kernel(air, defl, thrust, tix, area, span, chord, cg, bp, bp_off, meta, tstart, vals,
-               coef, fm):  # fmt: skip
+def _fm_kernel(air, defl, thrust, tix, area, span, chord, cg, ci, cf, meta, vals, coef, fm):
     """Coefficients ``coef (n, 6)`` and body force/moment about the CG ``fm (n, 6)``."""
     x = np.empty(5)
     rates = np.empty(3)
     idx = np.zeros(5, dtype=np.int64)
     frac = np.zeros(5)
+    acc = np.empty(N_SLOTS)
     for k in range(air.shape[0]):
-        t = tix[k]
-        aero_fm_scalar(air[k], defl[k], thrust[k], area[k], span[k], chord[k], cg[k], bp,
-                       bp_off[t], meta, tstart[t], tstart[t + 1], vals, coef[k], fm[k], x, rates,
-                       idx, frac)  # fmt: skip
+        aero_fm_scalar(air[k], defl[k], thrust[k], area[k], span[k], chord[k], cg[k], ci, cf,
+                       tix[k], meta, vals, coef[k], fm[k], x, rates, idx, frac, acc)  # fmt: skip
 
 
-@numba.njit(cache=True)
-def rk4_vehicle(t0, yi, dt, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0_term, t1_term,
-                vals, mass, jmat, jinv, earth, wind, wind_extra, have_air0, air, fm, co, x,
-                rates, idx, frac, ks, ys, yn, c3, v3, r3):  # fmt: skip
+# The RK4 stage's leaves, inlined into rk4_vehicle (numba IR inlining): a compiled call passes
+# every array argument as a struct of its fields, and these run four times per step. The same
+# Python functions as rigid_body's and integrate's (the same arithmetic, so the same results).
+# The closed loop's kernels are compiled without reference counting (``_nrt=False``: they never
+# allocate; the arrays are owned by the caller), which removes the NRT_incref/NRT_decref calls
+# numba otherwise makes for every array passed to a compiled call.
+# Hold the atmosphere over a step's RK4 stages in the closed loop (see rk4_vehicle), as JSBSim
+# updates its atmosphere once per frame. Against US-76 at every stage: 8e-5 m (MAV) and 3e-6 m
+# (SUAV) after a 60 s climbing turn (+40 m, 120 deg). Saves three US-76 evaluations per step.
+# The rigid-body integrator (integrate.py, the NASA check cases) still evaluates it per stage.
+HOLD_ATMOSPHERE = True
+_air_data_inl = numba.njit(inline="always", _nrt=False)(rb.air_data_core.py_func)
+_derivative_inl = numba.njit(inline="always", _nrt=False)(rb.derivative_at.py_func)
+_finish_inl = numba.njit(inline="always", _nrt=False)(_finish_vehicle.py_func)
+
+
+@numba.njit(cache=True, _nrt=False)
+def rk4_vehicle(t0, yi, dt, defl, thrust, area, b, c, cg, ci, cf, tset, meta, vals, mass, jmat,
+                jinv, earth, wind, wind_extra, have_air0, air, fm, co, x, rates, idx, frac, acc,
+                ks, ys, yn, c3, v3, r3):  # fmt: skip
     """One RK4 step of one vehicle's state ``yi (13,)`` in place: forces from the tables with
     deflections ``(3,)``, thrust and the extra wind ``(3,)`` held over the step (the same
     equations as ``integrate.propagate`` with :class:`AircraftForces`). A ground strike freezes
     the vehicle at the crossing; returns its time, or NaN.
 
     ``air`` holds the air data of ``yi`` on entry when ``have_air0`` (the closed loop computed
-    it for the controller: the first stage reuses it). The rest are scratch: ``fm, co (6,)``,
-    ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``, ``ks (4 * 13,)`` (stage
+    it for the controller: the first stage reuses it). The atmosphere of the first stage is
+    held over the later ones (``HOLD_ATMOSPHERE``). Tables: set ``tset`` of the merged form
+    ``ci, cf, meta, vals``. The rest are scratch: ``fm, co (6,)``, ``x (5,)``, ``rates (3,)``,
+    ``idx (5,) int``, ``frac (5,)``, ``acc (N_SLOTS,)``, ``ks (4 * 13,)`` (stage
     derivatives, flat), ``ys, yn (13,)``, ``c3 (3, 3)``, ``v3, r3 (3,)``; all whole arrays, no
     views (a view costs reference-count traffic in this innermost loop).
     """
@@ -208,14 +266,19 @@ def rk4_vehicle(t0, yi, dt, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0_t
             for j in range(ns):
                 ys[j] = yi[j] + h * ks[o + j]
         if stage > 0 or not have_air0:
-            rb.air_data_scalar(ys, earth, wind, wind_extra, air, c3, v3, r3)
-        aero_fm_scalar(air, defl, thrust, area, b, c, cg, bp, bp_off, meta, t0_term, t1_term,
-                       vals, co, fm, x, rates, idx, frac)  # fmt: skip
-        rb.derivative_at(ys, fm, mass, jmat, jinv, earth, ks, stage * ns, v3, r3)
+            # The atmosphere (US-76 at the altitude) is evaluated once per step, at the step's
+            # start, and held over the stages (JSBSim too updates it once per frame): over a
+            # 10 ms step the altitude moves by centimetres (a relative density change ~1e-6
+            # at 1 m/s climb). See docs/vehicles.md for the measured effect.
+            _air_data_inl(ys, earth, wind, wind_extra, air, c3, v3, r3,
+                          stage == 0 or not HOLD_ATMOSPHERE)
+        aero_fm_scalar(air, defl, thrust, area, b, c, cg, ci, cf, tset, meta, vals, co, fm, x,
+                       rates, idx, frac, acc)  # fmt: skip
+        _derivative_inl(ys, fm, mass, jmat, jinv, earth, ks, stage * ns, v3, r3)
     for j in range(ns):
         yn[j] = yi[j] + (dt / 6.0) * (ks[j] + 2.0 * ks[ns + j] + 2.0 * ks[2 * ns + j]
                                       + ks[3 * ns + j])  # fmt: skip
-    tc = _finish_vehicle(yi, yn, t0, dt, earth, v3, r3)
+    tc = _finish_inl(yi, yn, t0, dt, earth, v3, r3)
     for j in range(ns):
         yi[j] = yn[j]
     return tc
@@ -228,10 +291,10 @@ def aero_and_fm(fleet: Fleet, air: np.ndarray, deflection_rad: np.ndarray,
     coef = np.empty((n, 6))
     fm = np.empty((n, 6))
     thrust = np.zeros(n) if thrust_N is None else np.ascontiguousarray(thrust_N, dtype=float)
-    bp, bp_off, meta, tstart, vals = _packed(fleet)
+    ci, cf, meta, vals = _merged(fleet)
     _fm_kernel(np.ascontiguousarray(air), np.ascontiguousarray(deflection_rad, dtype=float),
                thrust, fleet.type_index, fleet.area_m2, fleet.span_m, fleet.chord_m, fleet.cg_m,
-               bp, bp_off, meta, tstart, vals, coef, fm)  # fmt: skip
+               ci, cf, meta, vals, coef, fm)  # fmt: skip
     return coef, fm
 
 
@@ -269,7 +332,18 @@ class AircraftForces:
         self.fleet = fleet
         self.deflection_rad = np.zeros((fleet.n, 3))
         self.thrust_N = np.zeros(fleet.n)
+        # Set to a step's start time to hold the density of that time's call over the step's
+        # later RK4 stages, as the compiled loop does (HOLD_ATMOSPHERE); None: per stage.
+        self.hold_from_s: float | None = None
+        self._rho_held = np.zeros(fleet.n)
 
     def __call__(self, t: float, y: np.ndarray, air: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.hold_from_s is not None:
+            if t == self.hold_from_s:
+                self._rho_held = air[:, rb.AIR_RHO].copy()
+            else:
+                air = air.copy()
+                vt = air[:, rb.AIR_VT]
+                air[:, rb.AIR_QBAR] = 0.5 * self._rho_held * vt * vt
         fm = aircraft_fm(self.fleet, air, self.deflection_rad, self.thrust_N)
         return fm[:, :3], fm[:, 3:]

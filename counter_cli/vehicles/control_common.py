@@ -115,7 +115,7 @@ NFV = 10
 _S = math.sqrt(0.5)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def flight_vars_scalar(y, air, out):
     """:func:`flight_vars` of one vehicle into ``out (NFV,)`` (``FV_*`` layout)."""
     # q_ned_from_frd = Q_NED_FROM_ENU ⊗ q_enu_from_frd, Q = [0, √½, √½, 0].
@@ -138,13 +138,13 @@ def flight_vars_scalar(y, air, out):
     out[FV_BETA] = air[rb.AIR_BETA]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def wrap_pi_scalar(a):
     """An angle wrapped into ``[-pi, pi)``."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def pi_sat_scalar(error, integral, kp, ki, lo, hi, dt, bias):
     """:func:`pi_saturated` of one value: returns ``(u, new_integral)``."""
     trial = integral + error * dt

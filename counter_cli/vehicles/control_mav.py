@@ -68,7 +68,7 @@ C_THETA, C_DE, C_THR, C_SA, C_SE, C_SR = range(6)
 I_COURSE, I_ROLL, I_ALT, I_SPEED = range(4)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, fv, defl):
     """One vehicle's cascaded PID (module docstring): surface commands into ``defl (3,)``,
     integrators ``integ (4,)`` advanced in place; returns the throttle command."""

@@ -44,8 +44,8 @@ import math
 import numba
 import numpy as np
 
-from counter_cli.vehicles.aero_tables import _eval
-from counter_cli.vehicles.aircraft import Fleet, _packed, fm_from_coef, table_inputs
+from counter_cli.vehicles.aero_tables import N_SLOTS, eval_merged, slope_merged
+from counter_cli.vehicles.aircraft import Fleet, _merged, fm_from_coef, table_inputs, wind_axes
 from counter_cli.vehicles.control_common import (
     FV_ALT,
     FV_BETA,
@@ -88,7 +88,7 @@ def allocate_scalar(b, demand, u_lo, u_hi, u):
                   np.empty(3), np.empty(3))  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def allocate_into(b, demand, u_lo, u_hi, u, fixed, a, rhs, rem):
     """:func:`allocate_scalar` with caller-owned scratch ``fixed (3,) bool``, ``a (3, 3)``,
     ``rhs, rem (3,)`` (the closed loop allocates them once per call, not once per step)."""
@@ -170,43 +170,38 @@ def allocate(b: np.ndarray, demand: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarr
     return u
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_trim, mass, jmat,
-            area, b, c, cg, bp, bp_off, meta, t0, t1, vals, lo, hi, integ, dt, defl, fv, co, fm,
-            x, rates, idx, frac, tv, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem):  # fmt: skip
+            area, b, c, cg, ci, cf, tset, meta, vals, lo, hi, integ, dt, defl, fv, co, fm, x,
+            rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem):  # fmt: skip
     """One vehicle's dynamic inversion (module docstring): surface commands into
     ``defl (3,)``, integrators ``integ (3,)`` advanced in place; returns the throttle.
 
     The rest are scratch (whole arrays, allocated once per kernel call): ``fv (NFV,)``,
-    ``co, fm (6,)``, ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``, ``tv`` (one
-    per table term), ``bmat, amat (3, 3)``, ``dem, ulo, uhi, u, rhs, rem (3,)``,
+    ``co, fm (6,)``, ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``,
+    ``acc (N_SLOTS,)``, ``bmat, amat (3, 3)``, ``dem, ulo, uhi, u, rhs, rem (3,)``,
     ``fixed (3,) bool`` (see :func:`ndi_scratch`).
     """
     flight_vars_scalar(y, air, fv)
     v = max(fv[FV_V], 1.0)
     # Current aero force/moment (the inversion's linearisation point) and its control slopes.
-    # The central differences move one deflection at a time: only the terms using it are looked
-    # up again (aero_tables._eval mode 2), and α, β and their sines are those of the current point.
+    # The force and moment are linear in the coefficients (no thrust here), so a column of
+    # B is the force model applied to the central difference of the coefficients, which
+    # looks up again only the terms that use the moved surface (aero_tables.slope_merged).
     table_inputs(air, defl_now, b, c, x, rates)
-    _eval(1, 0, 0.0, x, rates, bp, bp_off, meta, t0, t1, vals, co, idx, frac, tv)
+    eval_merged(x, rates, ci, cf, tset, meta, vals, co, acc, idx, frac)
     qs = air[AIR_QBAR] * area
-    ca, sa = math.cos(x[0]), math.sin(x[0])
-    cb, sb = math.cos(x[1]), math.sin(x[1])
+    ca, sa, cb, sb = wind_axes(air)
     fm_from_coef(co, qs, ca, sa, cb, sb, 0.0, b, c, cg, fm)
     side_n = fm[1]
     m_now0, m_now1, m_now2 = fm[3], fm[4], fm[5]
     for k in range(3):
-        _eval(2, 2 + k, defl_now[k] + SLOPE_STEP_RAD, x, rates, bp, bp_off, meta, t0, t1, vals,
-              co, idx, frac, tv)  # fmt: skip
-        fm_from_coef(co, qs, ca, sa, cb, sb, 0.0, b, c, cg, fm)
-        for r in range(3):
-            bmat[r, k] = fm[3 + r]
-        _eval(2, 2 + k, defl_now[k] - SLOPE_STEP_RAD, x, rates, bp, bp_off, meta, t0, t1, vals,
-              co, idx, frac, tv)  # fmt: skip
+        slope_merged(2 + k, defl_now[k] + SLOPE_STEP_RAD, defl_now[k] - SLOPE_STEP_RAD, rates,
+                     ci, cf, tset, meta, vals, co, acc, idx, frac)  # fmt: skip
         fm_from_coef(co, qs, ca, sa, cb, sb, 0.0, b, c, cg, fm)
         for r in range(3):
             # Moment about the CG per radian (CG offset included).
-            bmat[r, k] = (bmat[r, k] - fm[3 + r]) / (2.0 * SLOPE_STEP_RAD)
+            bmat[r, k] = fm[3 + r] / (2.0 * SLOPE_STEP_RAD)
     # Outer loops.
     roll, pitch = fv[FV_ROLL], fv[FV_PITCH]
     weight = mass * G_M_S2 * max(math.cos(pitch), 0.1)
@@ -255,24 +250,23 @@ def ndi_scratch(n_terms):
     """Scratch arrays for :func:`ndi_law` (after its ``defl`` argument), for tables of up to
     ``n_terms`` terms."""
     return (np.empty(NFV), np.empty(6), np.empty(6), np.empty(5), np.empty(3),
-            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(max(n_terms, 1)),
+            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(N_SLOTS),
             np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
             np.zeros(3, dtype=np.bool_), np.empty((3, 3)), np.empty(3), np.empty(3))  # fmt: skip
 
 
 @numba.njit(cache=True)
 def _ndi_many(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, gains, thr_trim,
-              mass, jmat, area, span, chord, cg, tix, bp, bp_off, meta, tstart, vals, lo, hi,
-              integ, dt, defl, thr):  # fmt: skip
-    fv, co, fm, x, rates, idx, frac, tv, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem = (
+              mass, jmat, area, span, chord, cg, tix, ci, cf, meta, vals, lo, hi, integ, dt, defl,
+              thr):  # fmt: skip
+    fv, co, fm, x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem = (
         ndi_scratch(meta.shape[0]))
     for i in range(y.shape[0]):
-        t = tix[i]
         thr[i] = ndi_law(y[i], air[i], defl_now[i], alt_c[i], course_c[i], speed_c[i], beta_c[i],
                          rate_ff[i], gains[i], thr_trim[i], mass[i], jmat[i], area[i], span[i],
-                         chord[i], cg[i], bp, bp_off[t], meta, tstart[t], tstart[t + 1], vals,
-                         lo[i], hi[i], integ[i], dt, defl[i], fv, co, fm, x, rates, idx, frac,
-                         tv, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem)  # fmt: skip
+                         chord[i], cg[i], ci, cf, tix[i], meta, vals, lo[i], hi[i], integ[i], dt,
+                         defl[i], fv, co, fm, x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u,
+                         fixed, amat, rhs, rem)  # fmt: skip
 
 
 class SuavDynamicInversion:
@@ -312,12 +306,12 @@ class SuavDynamicInversion:
         zeros = np.zeros(m)
         beta_c = zeros if cmd.sideslip_rad is None else cmd.sideslip_rad
         ff = zeros if cmd.course_rate_rad_s is None else cmd.course_rate_rad_s
-        bp, bp_off, meta, tstart, vals = _packed(sub)
+        ci, cf, meta, vals = _merged(sub)
         defl = np.empty((m, 3))
         thr = np.empty(m)
         _ndi_many(f64(y), f64(air), f64(deflection_rad), f64(cmd.alt_m), f64(cmd.course_rad),
                   f64(cmd.airspeed_m_s), f64(beta_c), f64(ff), self.gains, self.thr_trim,
                   sub.mass.mass_kg, sub.mass.inertia_kg_m2, sub.area_m2, sub.span_m,
-                  sub.chord_m, sub.cg_m, sub.type_index, bp, bp_off, meta, tstart, vals,
-                  self.lo, self.hi, self.integ, float(dt), defl, thr)  # fmt: skip
+                  sub.chord_m, sub.cg_m, sub.type_index, ci, cf, meta, vals, self.lo, self.hi,
+                  self.integ, float(dt), defl, thr)  # fmt: skip
         return defl, thr

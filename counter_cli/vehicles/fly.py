@@ -28,7 +28,7 @@ from counter_cli.artifacts import HEADER_KEY, atomic_path, dumps_json, make_head
 from counter_cli.errors import InputError, ParameterError
 from counter_cli.vehicles import rigid_body as rb
 from counter_cli.vehicles.actuators import actuator_step
-from counter_cli.vehicles.aircraft import AircraftForces, Fleet, _packed
+from counter_cli.vehicles.aircraft import HOLD_ATMOSPHERE, AircraftForces, Fleet, _packed
 from counter_cli.vehicles.control_common import Commands, flight_vars
 from counter_cli.vehicles.control_mav import MavAutopilot
 from counter_cli.vehicles.control_suav import SuavDynamicInversion
@@ -158,6 +158,8 @@ class Simulation:
         self.forces.thrust_N = engine_step(
             self.forces.thrust_N, self.throttle_cmd, f.max_thrust_N, f.engine_tau_s, self.dt
         )
+        # The atmosphere held over the step's stages, as in the compiled loop.
+        self.forces.hold_from_s = float(self.t) if HOLD_ATMOSPHERE else None
         traj = propagate(self.model, self.y, self.dt, 1, t0_s=self.t, record_every=0,
                          active=self.active, crashed=self.crashed,
                          crash_time_s=self.crash_time_s)  # fmt: skip

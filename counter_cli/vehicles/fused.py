@@ -24,6 +24,9 @@ bit-identical to the serial loop. Small batches (a mission's few vehicles) stay 
 The hot loop avoids array views (``y[i]``, slices): each creates an array struct with atomic
 reference-count traffic. Per-vehicle rows are copied into scratch arrays once per call, and the
 per-step constants (the actuators' and engine's ``-expm1(-dt/tau)``) are computed once per call.
+The kernels below ``_fly_rows`` are compiled without reference counting (``_nrt=False``; they
+never allocate), the small leaves are inlined, and the aero tables are evaluated in their
+merged form (:func:`.aero_tables.compile_packed`, built once per packed table set and cached).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from counter_cli.vehicles import rigid_body as rb
+from counter_cli.vehicles.aero_tables import N_SLOTS, compile_packed
 from counter_cli.vehicles.aircraft import rk4_vehicle
 from counter_cli.vehicles.control_common import NFV
 from counter_cli.vehicles.control_mav import mav_law
@@ -80,7 +84,7 @@ def _borrow(typingctx, arr):
 def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, integ,
               crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff, gains,
               consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span, chord, cg,
-              mass, jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind,
+              mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
               wind_extra):  # fmt: skip
     """Rows ``r0:r1`` for ``n_steps`` steps (see the module docstring); scratch is local."""
     ns = rb.NSTATE
@@ -94,12 +98,11 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
     afac = np.empty(3)
     alim = np.empty(3)
     gi = np.empty(gains.shape[1])
-    ci = np.empty(consts.shape[1])
+    csi = np.empty(consts.shape[1])
     ii = np.empty(integ.shape[1])
     cgi = np.empty(3)
     jm = np.empty((3, 3))
     ji = np.empty((3, 3))
-    bo = np.empty(bp_off.shape[1], dtype=np.int64)
     wx = np.empty(3)
     dcmd = np.empty(3)
     fv = np.empty(NFV)
@@ -111,6 +114,7 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
     rates = np.empty(3)
     idx = np.zeros(5, dtype=np.int64)
     frac = np.zeros(5)
+    acc = np.empty(N_SLOTS)
     ks = np.empty(4 * ns)
     ys = np.empty(ns)
     yn = np.empty(ns)
@@ -126,27 +130,27 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
                 _borrow(gains), _borrow(consts), _borrow(lo), _borrow(hi), _borrow(act_tau),
                 _borrow(act_rate), _borrow(max_thrust), _borrow(eng_tau), _borrow(tix),
                 _borrow(area), _borrow(span), _borrow(chord), _borrow(cg), _borrow(mass),
-                _borrow(jmat), _borrow(jinv), _borrow(bp), _borrow(bp_off), _borrow(meta),
-                _borrow(tstart), _borrow(vals), _borrow(earth), _borrow(wind),
+                _borrow(jmat), _borrow(jinv), _borrow(ci), _borrow(cf), _borrow(meta),
+                _borrow(vals), _borrow(earth), _borrow(wind),
                 _borrow(wind_extra), _borrow(yi), _borrow(di), _borrow(sc), _borrow(loi),
-                _borrow(hii), _borrow(afac), _borrow(alim), _borrow(gi), _borrow(ci), _borrow(ii),
-                _borrow(cgi), _borrow(jm), _borrow(ji), _borrow(bo), _borrow(wx), _borrow(dcmd),
+                _borrow(hii), _borrow(afac), _borrow(alim), _borrow(gi), _borrow(csi), _borrow(ii),
+                _borrow(cgi), _borrow(jm), _borrow(ji), _borrow(wx), _borrow(dcmd),
                 _borrow(fv), _borrow(air), _borrow(fm), _borrow(co), _borrow(x), _borrow(rates),
-                _borrow(idx), _borrow(frac), _borrow(ks), _borrow(ys), _borrow(yn), _borrow(c3),
-                _borrow(v3), _borrow(r3), _borrow(nfv), _borrow(nco), _borrow(nfm), _borrow(nx),
-                _borrow(nrates), _borrow(nidx), _borrow(nfrac), _borrow(ntv), _borrow(nb),
-                _borrow(ndem), _borrow(nulo), _borrow(nuhi), _borrow(nu), _borrow(nfix),
-                _borrow(namat), _borrow(nrhs), _borrow(nrem))  # fmt: skip
+                _borrow(idx), _borrow(frac), _borrow(acc), _borrow(ks), _borrow(ys), _borrow(yn),
+                _borrow(c3), _borrow(v3), _borrow(r3), _borrow(nfv), _borrow(nco), _borrow(nfm),
+                _borrow(nx), _borrow(nrates), _borrow(nidx), _borrow(nfrac), _borrow(ntv),
+                _borrow(nb), _borrow(ndem), _borrow(nulo), _borrow(nuhi), _borrow(nu),
+                _borrow(nfix), _borrow(namat), _borrow(nrhs), _borrow(nrem))  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, integ,
                 crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff,
                 gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
-                chord, cg, mass, jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind,
-                wind_extra, yi, di, sc, loi, hii, afac, alim, gi, ci, ii, cgi, jm, ji, bo, wx,
-                dcmd, fv, air, fm, co, x, rates, idx, frac, ks, ys, yn, c3, v3, r3, nfv, nco, nfm,
-                nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+                chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
+                wind_extra, yi, di, sc, loi, hii, afac, alim, gi, csi, ii, cgi, jm, ji, wx,
+                dcmd, fv, air, fm, co, x, rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, nfv, nco,
+                nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
                 nrem):  # fmt: skip
     """:func:`_fly_rows` on borrowed views (the last arguments are its scratch)."""
     ns = rb.NSTATE
@@ -156,7 +160,6 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
         if crashed[i] or not active[i]:
             continue
         k = tix[i]
-        ta, tb = tstart[k], tstart[k + 1]
         for j in range(ns):
             yi[j] = y[i, j]
         for j in range(3):
@@ -174,11 +177,9 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
         for j in range(gains.shape[1]):
             gi[j] = gains[i, j]
         for j in range(consts.shape[1]):
-            ci[j] = consts[i, j]
+            csi[j] = consts[i, j]
         for j in range(integ.shape[1]):
             ii[j] = integ[i, j]
-        for j in range(bp_off.shape[1]):
-            bo[j] = bp_off[k, j]
         efac = -math.expm1(-dt / eng_tau[i])
         thr_c = thr_cmd[i]
         th = thrust[i]
@@ -189,12 +190,12 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
             if closed_loop:
                 rb.air_data_scalar(yi, earth, wind, wx, air, c3, v3, r3)
                 if mav:
-                    thr = mav_law(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i], gi, ci,
+                    thr = mav_law(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i], gi, csi,
                                   loi, hii, ii, dt, fv, dcmd)  # fmt: skip
                 else:
                     thr = ndi_law(yi, air, di, alt_c[i], course_c[i], speed_c[i], beta_c[i],
-                                  rate_ff[i], gi, ci[CONST_THROTTLE], mi, jm, si, bi, chi, cgi,
-                                  bp, bo, meta, ta, tb, vals, loi, hii, ii, dt, dcmd, nfv, nco,
+                                  rate_ff[i], gi, csi[CONST_THROTTLE], mi, jm, si, bi, chi, cgi,
+                                  ci, cf, k, meta, vals, loi, hii, ii, dt, dcmd, nfv, nco,
                                   nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu,
                                   nfix, namat, nrhs, nrem)  # fmt: skip
                 for j in range(3):
@@ -210,9 +211,9 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
             target = min(max(thr_c, 0.0), 1.0) * max_thrust[i]
             th = th + (target - th) * efac
             # The controller's air data is that of the step's start state: RK4's first stage.
-            tc = rk4_vehicle(t, yi, dt, di, th, si, bi, chi, cgi, bp, bo, meta, ta, tb, vals, mi,
-                             jm, ji, earth, wind, wx, closed_loop, air, fm, co, x, rates, idx,
-                             frac, ks, ys, yn, c3, v3, r3)  # fmt: skip
+            tc = rk4_vehicle(t, yi, dt, di, th, si, bi, chi, cgi, ci, cf, k, meta, vals, mi, jm,
+                             ji, earth, wind, wx, closed_loop, air, fm, co, x, rates, idx, frac,
+                             acc, ks, ys, yn, c3, v3, r3)  # fmt: skip
             if not np.isnan(tc):
                 crashed[i] = True
                 crash_t[i] = tc
@@ -232,12 +233,12 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
 def _advance(n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, integ, crashed,
              crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff, gains, consts,
              lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span, chord, cg, mass,
-             jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind, wind_extra):  # fmt: skip
+             jmat, jinv, ci, cf, meta, vals, earth, wind, wind_extra):  # fmt: skip
     """The serial closed loop over all rows (arguments: see :func:`advance`)."""
     _fly_rows(0, y.shape[0], n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd,
               integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff,
               gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
-              chord, cg, mass, jmat, jinv, bp, bp_off, meta, tstart, vals, earth, wind,
+              chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
               wind_extra)  # fmt: skip
 
 
@@ -245,16 +246,30 @@ def _advance(n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, i
 def _advance_parallel(n_chunks, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
                       thr_cmd, integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c,
                       beta_c, rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust,
-                      eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, bp, bp_off, meta,
-                      tstart, vals, earth, wind, wind_extra):  # fmt: skip
+                      eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, ci, cf, meta,
+                      vals, earth, wind, wind_extra):  # fmt: skip
     """:func:`_advance` with the rows split into ``n_chunks`` chunks run in parallel."""
     n = y.shape[0]
     for c in numba.prange(n_chunks):
         _fly_rows(c * n // n_chunks, (c + 1) * n // n_chunks, n_steps, t0, dt, closed_loop, y,
                   defl, thrust, surf_cmd, thr_cmd, integ, crashed, crash_t, active, kind, alt_c,
                   course_c, speed_c, beta_c, rate_ff, gains, consts, lo, hi, act_tau, act_rate,
-                  max_thrust, eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, bp, bp_off,
-                  meta, tstart, vals, earth, wind, wind_extra)  # fmt: skip
+                  max_thrust, eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, ci, cf,
+                  meta, vals, earth, wind, wind_extra)  # fmt: skip
+
+
+_MERGED: dict[int, tuple] = {}
+
+
+def _merged_tables(bp, bp_off, meta, tstart, vals) -> tuple:
+    """``(ci, cf, meta, vals)`` for packed tables (merged once per packed array, cached)."""
+    hit = _MERGED.get(id(vals))
+    if hit is None or hit[0] is not vals or hit[1] is not meta or hit[2] is not bp:
+        if len(_MERGED) > 32:
+            _MERGED.clear()
+        hit = (vals, meta, bp, *compile_packed(bp, bp_off, meta, tstart, vals))
+        _MERGED[id(vals)] = hit
+    return (hit[3], hit[4], meta, vals)
 
 
 def advance(*args, parallel: bool | None = None) -> None:
@@ -265,6 +280,7 @@ def advance(*args, parallel: bool | None = None) -> None:
     Both paths give bit-identical results.
     """
     n = args[4].shape[0]
+    args = args[:35] + _merged_tables(*args[35:40]) + args[40:]
     if parallel is None:
         parallel = n >= PARALLEL_MIN_VEHICLES
     threads = numba.get_num_threads()

@@ -282,8 +282,18 @@ def air_data_scalar(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp):
     wind (from a wind field) for this vehicle. ``c_tmp (3,3)``, ``v_tmp``, ``r_tmp (3,)`` are
     scratch buffers (kernels allocate them once).
     """
+    air_data_core(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp, True)
+
+
+@numba.njit(cache=True)
+def air_data_core(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp, atmosphere):
+    """:func:`air_data_scalar`; with ``atmosphere`` False the temperature, pressure, density and
+    speed of sound already in ``out`` are used (held) instead of US-76 at the new altitude."""
     alt = dcm_e_from_ned_scalar(y, earth, c_tmp)  # c_tmp = C_E_from_NED (reads y[0:3])
-    t_k, p_pa, rho, a = us76_scalar(alt)
+    if atmosphere:
+        t_k, p_pa, rho, a = us76_scalar(alt)
+    else:
+        t_k, p_pa, rho, a = out[AIR_T], out[AIR_P], out[AIR_RHO], out[AIR_A]
     # Wind in local ENU, then in NED, then in E.
     we, wn, wu = wind_extra[0], wind_extra[1], wind_extra[2]
     kind = wind[WIND_KIND]
