@@ -15,8 +15,9 @@ Beyond the paper, a sensor may ask for true line of sight through the building m
 ``both``           all three
 =================  =========================================================
 
-The sensor must be on (roll limit) for anything to be in its footprint. Line of sight is cast
-only for pairs the cheaper tests allowed.
+The sensor must be on (roll limit) for anything to be in its footprint. The road rule is looked
+up only for pairs in the footprint, and line of sight cast only for pairs the cheaper tests
+allowed (most steps of a mission have nothing in view, and then cost only the footprint).
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ class Visibility:
     Attributes:
         footprint: the vehicles' footprints.
         in_footprint: (n, m) bool (False where the sensor is off).
-        road_ok: (n, m) bool, the same-road rule (all True when the sensor does not use it).
+        road_ok: (n, m) bool, the same-road rule, evaluated for pairs in the footprint (False
+            elsewhere; all True when the sensor does not use it).
         los_ok: (n, m) bool, line of sight, cast where the earlier tests passed (False
             elsewhere; all True when the sensor does not use it).
         visible: (n, m) bool, the conjunction.
@@ -93,14 +95,21 @@ def visibility(
         if roads is None:
             raise ParameterError(f"sensor {sensor.name!r} uses the road rule but no roads were "
                                  "given", sensor.path or None)
-        road_ok = same_road_visible(roads, pos[:, :2], tgt, target_road)
-        ok = ok & road_ok
+        road_ok = np.zeros_like(inside)
+        rows = np.flatnonzero(inside.any(axis=1))
+        if len(rows):
+            road_ok[rows] = inside[rows] & same_road_visible(roads, pos[rows, :2], tgt,
+                                                             target_road)
+        ok = road_ok
     los_ok = np.ones_like(inside)
     if sensor.uses_line_of_sight:
         if los is None:
             raise ParameterError(f"sensor {sensor.name!r} uses line of sight but no city was "
                                  "given", sensor.path or None)
-        aim = target_points_enu(tgt, sensor.identification.target_height_m)
-        los_ok = los.visible(fp.camera_enu_m, aim, ok)
-        ok = ok & los_ok
+        if ok.any():
+            aim = target_points_enu(tgt, sensor.identification.target_height_m)
+            los_ok = los.visible(fp.camera_enu_m, aim, ok)
+            ok = ok & los_ok
+        else:  # nothing to cast: los_ok is False where not established
+            los_ok = np.zeros_like(inside)
     return Visibility(fp, inside, road_ok, los_ok, ok)
