@@ -14,8 +14,9 @@ Each major step (``timing.major_step_s``, 0.1 s like MultiUAV2):
 5. processors combine looks (best pair); at the threshold the target is identified/classified
    and the decision is reported -- for the operator it counts when the report arrives;
 6. behaviours advance (routes end, passes end, re-look headings, attacks, verification);
-7. planners re-plan (every ``replan_s``): free capable vehicles x open tasks, by the mission's
-   assignment algorithm; stowed vehicles are released with their carrier's state;
+7. planners re-plan (on events, and at least every ``replan_s``): free capable vehicles x
+   open tasks, by the mission's assignment algorithm; stowed vehicles are released with their
+   carrier's state;
 8. guidance turns each vehicle's route (or orbit) into autopilot commands; a row is logged.
 
 Randomness: one generator per consumer, spawned from the run's seed in a fixed order
@@ -215,6 +216,7 @@ class MissionLoop:
             target_states=list(self.machine.states))
         self._team_guidance: TeamGuidance | None = None
         self.next_plan_s = 0.0
+        self._planned_on: tuple | None = None
         self.next_status_s = 0.0
         self.next_link_s = 0.0
         self.commands = self._guidance()
@@ -384,9 +386,12 @@ class MissionLoop:
         if self.t + 1e-9 >= self.next_status_s:
             self._status()
             self.next_status_s = self.t + self.m.planning.status_period_s
-        if self.t + 1e-9 >= self.next_plan_s:
+        # Re-plan on events (what a planner knows changed) and at least every replan_s.
+        key = self._plan_key()
+        if key != self._planned_on or self.t + 1e-9 >= self.next_plan_s:
             self._plan()
             self.next_plan_s = self.t + self.m.planning.replan_s
+            self._planned_on = self._plan_key()
         self.commands = self._guidance()
         self.record()
 
@@ -923,6 +928,16 @@ class MissionLoop:
         best = min(path_to_standoff(pos_xy, course_deg, est, float(h), spec.look_in_m,
                                     spec.turn_radius_m).length_m for h in cands)
         return (best + spec.look_in_m) / spec.speed_m_s
+
+    def _plan_key(self) -> tuple:
+        """What the planners' decisions depend on, for event-driven re-planning: their
+        beliefs about the targets, every vehicle's phase and whether it has a task, and what
+        each planner last heard of the others' tasks."""
+        rows = [self.beliefs.row[p.id] for p in self.agents if p.has("plan")]
+        return (self.beliefs.state[rows].tobytes(), self.beliefs.epoch[rows].tobytes(),
+                self.phase.tobytes(), tuple(a.task is None for a in self.agents),
+                tuple((p.id, r, k[2], k[3]) for p in self.agents if p.has("plan")
+                      for r, k in sorted(p.known.items())))
 
     def _plan(self) -> None:
         for p in self.agents:

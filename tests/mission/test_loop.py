@@ -185,6 +185,19 @@ def test_a_free_mav_short_of_battery_flies_home_and_is_recovered(world, tmp_path
     assert np.array_equal(loop.sim.y[mav.row], z)  # landed: frozen
 
 
+def test_planning_follows_events_not_only_the_period(world, tmp_path):
+    # With a re-plan period longer than the run, only events can make the SUAV assign its
+    # MAV: the designation is one, and the MAV goes at once.
+    summary, out = run(world, tmp_path, "events", **{"replan_s = 1.0": "replan_s = 1000.0"})
+    ev = events(out)
+    designated = next(e for e in ev if e["type"] == "designated")
+    assigned = next(e for e in ev if e["type"] == "assigned")
+    released = next(e for e in ev if e["type"] == "released")
+    assert designated["t_s"] > 0.1  # after the first (periodic) plan at the start
+    assert assigned["t_s"] == released["t_s"] == designated["t_s"]
+    assert summary["identified"] == 1
+
+
 def test_targets_from_another_city_are_refused_with_no_run_folder(world, tmp_path, counter):
     from counter_cli.city.stage import import_city
     from counter_cli.roads.stage import group_roads
