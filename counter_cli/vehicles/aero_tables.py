@@ -339,10 +339,10 @@ def compile_packed(bp, bp_off, meta, tstart, vals) -> tuple[np.ndarray, np.ndarr
 
     Layout, per table set ``t`` at header ``h = ci[1 + t]`` (``ci[0]`` is the number of sets):
     per variable ``v``, ``ci[h + 5 v : h + 5 v + 5]`` = (cf offset of ``[first breakpoint,
-    1 / mean spacing, breakpoints...]``, number of breakpoints, number of slots ``k``, ci offset
-    of the slot ids, cf offset of the ``(n, k)`` values); then (number of constant slots, ci
-    offset of their ids, cf offset of their values); then (number of two-variable terms, ci
-    offset of their ``meta`` rows).
+    1 / mean spacing, breakpoints...]``, number of breakpoints, number of slots ``k``, ci
+    offset of the slot ids, cf offset of the ``(n, k)`` values); then (number of constant
+    slots, ci offset of their ids, cf offset of their values); then (number of two-variable
+    terms, ci offset of their ``meta`` rows).
     """
     n_sets = len(tstart) - 1
     ci: list[int] = [n_sets] + [0] * n_sets
@@ -423,18 +423,19 @@ def _term2(m, meta, vals, ci, h, idx, frac):
 
 
 @numba.njit(cache=True, inline="always", _nrt=False)
-def eval_merged(x, rates, ci, cf, t, meta, vals, out, acc, idx, frac):
-    """Coefficients ``out (6,)`` of table set ``t`` of the merged form (:func:`compile_packed`)
-    at variables ``x (5,)`` rad and non-dimensional rates ``(3,)``; the same lookups as
-    :func:`eval_one` (clamped edges). Scratch: ``acc (N_SLOTS,)``; ``idx (5,) int``,
-    ``frac (5,)`` are left holding the located variables (for :func:`slope_merged`)."""
-    h = ci[1 + t]
+def _merged_start(ci, cf, h, acc):
+    """``acc`` = the constant slots of the table set at header ``h`` (the rest zero)."""
     for s in range(N_SLOTS):
         acc[s] = 0.0
     nc, so, co = ci[h + _H_CONST], ci[h + _H_CONST + 1], ci[h + _H_CONST + 2]
     for j in range(nc):
         acc[ci[so + j]] = cf[co + j]
-    for v in range(5):
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _merged_vars(x, ci, cf, h, acc, idx, frac, v0, v1):
+    """Locate variables ``v0 .. v1 - 1`` and add their one-variable slots into ``acc``."""
+    for v in range(v0, v1):
         hv = h + 5 * v
         i, f = _locate(cf, ci[hv], ci[hv + 1], x[v])
         idx[v] = i
@@ -444,6 +445,11 @@ def eval_merged(x, rates, ci, cf, t, meta, vals, out, acc, idx, frac):
         for j in range(k):
             a = cf[d + j]
             acc[ci[so + j]] += a + f * (cf[d + k + j] - a)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _merged_finish(rates, ci, h, meta, vals, out, acc, idx, frac):
+    """Add the two-variable terms into ``acc`` and combine the slots into ``out (6,)``."""
     n2, o2 = ci[h + _H_TWO], ci[h + _H_TWO + 1]
     for j in range(n2):
         m = ci[o2 + j]
@@ -455,17 +461,53 @@ def eval_merged(x, rates, ci, cf, t, meta, vals, out, acc, idx, frac):
 
 
 @numba.njit(cache=True, inline="always", _nrt=False)
+def eval_merged(x, rates, ci, cf, t, meta, vals, out, acc, idx, frac):
+    """Coefficients ``out (6,)`` of table set ``t`` of the merged form (:func:`compile_packed`)
+    at variables ``x (5,)`` rad and non-dimensional rates ``(3,)``; the same lookups as
+    :func:`eval_one` (clamped edges). Scratch: ``acc (N_SLOTS,)``; ``idx (5,) int``,
+    ``frac (5,)`` are left holding the located variables (for :func:`slope_merged`).
+
+    The slots are summed as constants, then the deflections, then α and β, so that a caller
+    holding the deflections over several evaluations (RK4's stages) can keep the partial
+    sums (:func:`eval_merged_held`) and get the same bits."""
+    h = ci[1 + t]
+    _merged_start(ci, cf, h, acc)
+    _merged_vars(x, ci, cf, h, acc, idx, frac, 2, 5)
+    _merged_vars(x, ci, cf, h, acc, idx, frac, 0, 2)
+    _merged_finish(rates, ci, h, meta, vals, out, acc, idx, frac)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def eval_merged_held(x, rates, ci, cf, t, meta, vals, out, acc, idx, frac, base, first):
+    """:func:`eval_merged` (bit-identical) for a sequence of evaluations with the same
+    deflections ``x[2:5]``: with ``first`` the constants and deflections are looked up and
+    their slot sums kept in ``base (N_SLOTS,)`` (and their ``idx, frac``); otherwise those are
+    reused and only α and β are looked up."""
+    h = ci[1 + t]
+    if first:
+        _merged_start(ci, cf, h, acc)
+        _merged_vars(x, ci, cf, h, acc, idx, frac, 2, 5)
+        for s in range(N_SLOTS):
+            base[s] = acc[s]
+    else:
+        for s in range(N_SLOTS):
+            acc[s] = base[s]
+    _merged_vars(x, ci, cf, h, acc, idx, frac, 0, 2)
+    _merged_finish(rates, ci, h, meta, vals, out, acc, idx, frac)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
 def slope_merged(v, x_hi, x_lo, rates, ci, cf, t, meta, vals, out, acc, idx, frac):
     """``out (6,)`` = the coefficients at variable ``v`` = ``x_hi`` minus those at ``x_lo``,
     the other variables as located by the last :func:`eval_merged` (``idx``, ``frac``, kept).
     Only the terms that use ``v`` are looked up."""
     h = ci[1 + t]
     hv = h + 5 * v
+    k, so = ci[hv + 2], ci[hv + 3]
+    n2, o2 = ci[h + _H_TWO], ci[h + _H_TWO + 1]
     for s in range(N_SLOTS):
         acc[s] = 0.0
     i_keep, f_keep = idx[v], frac[v]
-    k, so = ci[hv + 2], ci[hv + 3]
-    n2, o2 = ci[h + _H_TWO], ci[h + _H_TWO + 1]
     for side in range(2):
         sign = 1.0 if side == 0 else -1.0
         i, f = _locate(cf, ci[hv], ci[hv + 1], x_hi if side == 0 else x_lo)

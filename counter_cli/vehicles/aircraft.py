@@ -34,6 +34,7 @@ from counter_cli.vehicles.aero_tables import (
     N_SLOTS,
     compile_packed,
     eval_merged,
+    eval_merged_held,
     pack_tables,
 )
 from counter_cli.vehicles.integrate import _finish_vehicle
@@ -149,13 +150,16 @@ def wind_axes(air):
     """
     u, v, w, vt = air[rb.AIR_U], air[rb.AIR_V], air[rb.AIR_W], air[rb.AIR_VT]
     uw = math.sqrt(u * u + w * w)
+    # One reciprocal each (multiplications after it): equal to rounding.
     if uw > 0.0:
-        ca, sa = u / uw, w / uw
+        iuw = 1.0 / uw
+        ca, sa = u * iuw, w * iuw
     else:
         a = air[rb.AIR_ALPHA]
         ca, sa = math.cos(a), math.sin(a)
     if vt > 0.0:
-        cb, sb = uw / vt, v / vt
+        ivt = 1.0 / vt
+        cb, sb = uw * ivt, v * ivt
     else:
         b = air[rb.AIR_BETA]
         cb, sb = math.cos(b), math.sin(b)
@@ -189,9 +193,10 @@ def table_inputs(air, defl, b, c, x, rates):
     x[2] = defl[0]
     x[3] = defl[1]
     x[4] = defl[2]
-    rates[0] = air[rb.AIR_P_REL] * b / (2.0 * vs)
-    rates[1] = air[rb.AIR_Q_REL] * c / (2.0 * vs)
-    rates[2] = air[rb.AIR_R_REL] * b / (2.0 * vs)
+    h = 0.5 / vs
+    rates[0] = air[rb.AIR_P_REL] * b * h
+    rates[1] = air[rb.AIR_Q_REL] * c * h
+    rates[2] = air[rb.AIR_R_REL] * b * h
 
 
 @numba.njit(cache=True, inline="always", _nrt=False)
@@ -240,7 +245,7 @@ _finish_inl = numba.njit(inline="always", _nrt=False)(_finish_vehicle.py_func)
 @numba.njit(cache=True, _nrt=False)
 def rk4_vehicle(t0, yi, dt, defl, thrust, area, b, c, cg, ci, cf, tset, meta, vals, mass, jmat,
                 jinv, earth, wind, wind_extra, have_air0, air, fm, co, x, rates, idx, frac, acc,
-                ks, ys, yn, c3, v3, r3):  # fmt: skip
+                ks, ys, yn, c3, v3, r3, base):  # fmt: skip
     """One RK4 step of one vehicle's state ``yi (13,)`` in place: forces from the tables with
     deflections ``(3,)``, thrust and the extra wind ``(3,)`` held over the step (the same
     equations as ``integrate.propagate`` with :class:`AircraftForces`). A ground strike freezes
@@ -253,6 +258,10 @@ def rk4_vehicle(t0, yi, dt, defl, thrust, area, b, c, cg, ci, cf, tset, meta, va
     ``idx (5,) int``, ``frac (5,)``, ``acc (N_SLOTS,)``, ``ks (4 * 13,)`` (stage
     derivatives, flat), ``ys, yn (13,)``, ``c3 (3, 3)``, ``v3, r3 (3,)``; all whole arrays, no
     views (a view costs reference-count traffic in this innermost loop).
+
+    The deflections are held over the step, so their table lookups are done once, in the
+    first stage (``base (N_SLOTS,)`` scratch keeps their slot sums; bit-identical to
+    evaluating every stage in full, :func:`.aero_tables.eval_merged_held`).
     """
     h2 = 0.5 * dt
     ns = rb.NSTATE
@@ -272,8 +281,11 @@ def rk4_vehicle(t0, yi, dt, defl, thrust, area, b, c, cg, ci, cf, tset, meta, va
             # at 1 m/s climb). See docs/vehicles.md for the measured effect.
             _air_data_inl(ys, earth, wind, wind_extra, air, c3, v3, r3,
                           stage == 0 or not HOLD_ATMOSPHERE)
-        aero_fm_scalar(air, defl, thrust, area, b, c, cg, ci, cf, tset, meta, vals, co, fm, x,
-                       rates, idx, frac, acc)  # fmt: skip
+        table_inputs(air, defl, b, c, x, rates)
+        eval_merged_held(x, rates, ci, cf, tset, meta, vals, co, acc, idx, frac, base,
+                         stage == 0)  # fmt: skip
+        ca, sa, cb, sb = wind_axes(air)
+        fm_from_coef(co, air[rb.AIR_QBAR] * area, ca, sa, cb, sb, thrust, b, c, cg, fm)
         _derivative_inl(ys, fm, mass, jmat, jinv, earth, ks, stage * ns, v3, r3)
     for j in range(ns):
         yn[j] = yi[j] + (dt / 6.0) * (ks[j] + 2.0 * ks[ns + j] + 2.0 * ks[2 * ns + j]

@@ -47,20 +47,12 @@ import numpy as np
 from counter_cli.vehicles.aero_tables import N_SLOTS, eval_merged, slope_merged
 from counter_cli.vehicles.aircraft import Fleet, _merged, fm_from_coef, table_inputs, wind_axes
 from counter_cli.vehicles.control_common import (
-    FV_ALT,
-    FV_BETA,
-    FV_COURSE,
-    FV_GAMMA,
-    FV_PITCH,
-    FV_ROLL,
-    FV_V,
-    NFV,
+    _S,
     Commands,
-    flight_vars_scalar,
     pi_sat_scalar,
     wrap_pi_scalar,
 )
-from counter_cli.vehicles.rigid_body import AIR_QBAR
+from counter_cli.vehicles.rigid_body import AIR_ALT, AIR_BETA, AIR_QBAR, AIR_VT
 from counter_cli.vehicles.trim import TrimResult
 from counter_cli.vehicles.vehicle_file import GAINS
 
@@ -171,19 +163,43 @@ def allocate(b: np.ndarray, demand: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarr
 
 
 @numba.njit(cache=True, _nrt=False)
-def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_trim, mass, jmat,
-            area, b, c, cg, ci, cf, tset, meta, vals, lo, hi, integ, dt, defl, fv, co, fm, x,
-            rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem):  # fmt: skip
+def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, tan_bank, thr_trim,
+            mass, jmat, area, b, c, cg, ci, cf, tset, meta, vals, lo, hi, integ, dt, defl, co, fm,
+            x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs,
+            rem):  # fmt: skip
     """One vehicle's dynamic inversion (module docstring): surface commands into
     ``defl (3,)``, integrators ``integ (3,)`` advanced in place; returns the throttle.
+    ``tan_bank`` is ``tan(g[G_BANK])`` (a per-vehicle constant, computed by the caller).
 
-    The rest are scratch (whole arrays, allocated once per kernel call): ``fv (NFV,)``,
-    ``co, fm (6,)``, ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``,
-    ``acc (N_SLOTS,)``, ``bmat, amat (3, 3)``, ``dem, ulo, uhi, u, rhs, rem (3,)``,
-    ``fixed (3,) bool`` (see :func:`ndi_scratch`).
+    The rest are scratch (whole arrays, allocated once per kernel call): ``co, fm (6,)``,
+    ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``, ``acc (N_SLOTS,)``,
+    ``bmat, amat (3, 3)``, ``dem, ulo, uhi, u, rhs, rem (3,)``, ``fixed (3,) bool`` (see
+    :func:`ndi_scratch`).
     """
-    flight_vars_scalar(y, air, fv)
-    v = max(fv[FV_V], 1.0)
+    # Flight variables (control_common.flight_vars_scalar's equations; the yaw is not needed).
+    # The sines and cosines of roll and pitch come from the same quaternion terms as the
+    # angles (sin φ = n / √(n² + d²) for φ = atan2(n, d); cos θ = √(1 - sin² θ) for
+    # θ = asin(s) in [-90°, 90°]): equal to rounding, without five transcendental calls (the
+    # pitch angle itself is not needed).
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    ew = -_S * (qx + qy)
+    ex = _S * (qw + qz)
+    ey = _S * (qw - qz)
+    ez = _S * (qy - qx)
+    rn = 2.0 * (ew * ex + ey * ez)
+    rd = 1.0 - 2.0 * (ex * ex + ey * ey)
+    roll = math.atan2(rn, rd)
+    sth = min(max(2.0 * (ew * ey - ez * ex), -1.0), 1.0)
+    cth = math.sqrt(1.0 - sth * sth)
+    rr = math.sqrt(rn * rn + rd * rd)
+    if rr > 0.0:
+        sphi, cphi = rn / rr, rd / rr
+    else:
+        sphi, cphi = math.sin(roll), math.cos(roll)
+    vh = math.sqrt(y[3] * y[3] + y[4] * y[4])
+    course = math.atan2(y[3], y[4])
+    gamma = math.atan2(y[5], vh)
+    v = max(air[AIR_VT], 1.0)
     # Current aero force/moment (the inversion's linearisation point) and its control slopes.
     # The force and moment are linear in the coefficients (no thrust here), so a column of
     # B is the force model applied to the central difference of the coefficients, which
@@ -203,26 +219,33 @@ def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_
             # Moment about the CG per radian (CG offset included).
             bmat[r, k] = fm[3 + r] / (2.0 * SLOPE_STEP_RAD)
     # Outer loops.
-    roll, pitch = fv[FV_ROLL], fv[FV_PITCH]
-    weight = mass * G_M_S2 * max(math.cos(pitch), 0.1)
-    phi_beta = math.asin(min(max(-side_n / weight, -0.5), 0.5))
-    rate_lim = G_M_S2 * math.tan(g[G_BANK]) / v
-    e_chi = wrap_pi_scalar(course_c - fv[FV_COURSE])
+    weight = mass * G_M_S2 * max(cth, 0.1)
+    s_beta = min(max(-side_n / weight, -0.5), 0.5)
+    phi_beta = math.asin(s_beta)
+    c_beta = math.sqrt(1.0 - s_beta * s_beta)
+    rate_lim = G_M_S2 * tan_bank / v
+    e_chi = course_c - course
+    if not (-math.pi <= e_chi < math.pi):
+        e_chi = wrap_pi_scalar(e_chi)
     chi_dot, integ[I_COURSE] = pi_sat_scalar(
         e_chi, integ[I_COURSE], g[G_COURSE_KP], g[G_COURSE_KI], -rate_lim, rate_lim, dt, rate_ff
     )
     phi_c = math.atan(v * chi_dot / G_M_S2) + phi_beta
     phi_dot_c = g[G_ROLL_KP] * (phi_c - roll)
     glim = g[G_GAMMA_LIM]
-    gamma_c, integ[I_ALT] = pi_sat_scalar(alt_c - fv[FV_ALT], integ[I_ALT], g[G_ALT_KP],
+    gamma_c, integ[I_ALT] = pi_sat_scalar(alt_c - air[AIR_ALT], integ[I_ALT], g[G_ALT_KP],
                                           g[G_ALT_KI], -glim, glim, dt, 0.0)  # fmt: skip
-    theta_dot_c = g[G_PITCH_KP] * (gamma_c - fv[FV_GAMMA])
-    psi_dot = G_M_S2 * math.tan(roll - phi_beta) / v
-    sphi, cphi = math.sin(roll), math.cos(roll)
-    sth, cth = math.sin(pitch), math.cos(pitch)
+    theta_dot_c = g[G_PITCH_KP] * (gamma_c - gamma)
+    # tan(φ - φ_β) by the difference formula (the sines and cosines are at hand).
+    t_den = cphi * c_beta + sphi * s_beta
+    if t_den != 0.0:
+        tan_rel = (sphi * c_beta - cphi * s_beta) / t_den
+    else:
+        tan_rel = math.tan(roll - phi_beta)
+    psi_dot = G_M_S2 * tan_rel / v
     pc = phi_dot_c - psi_dot * sth
     qc = theta_dot_c * cphi + psi_dot * sphi * cth
-    rc = -theta_dot_c * sphi + psi_dot * cphi * cth + g[G_BETA_KP] * (fv[FV_BETA] - beta_c)
+    rc = -theta_dot_c * sphi + psi_dot * cphi * cth + g[G_BETA_KP] * (air[AIR_BETA] - beta_c)
     # Rate loop -> desired angular acceleration -> required moment (dynamic inversion).
     w0, w1, w2 = y[10], y[11], y[12]
     a0 = g[G_KP] * (pc - w0)
@@ -240,7 +263,7 @@ def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_
     allocate_into(bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem)
     for j in range(3):
         defl[j] = defl_now[j] + u[j]
-    thr, integ[I_SPEED] = pi_sat_scalar(speed_c - fv[FV_V], integ[I_SPEED], g[G_SPEED_KP],
+    thr, integ[I_SPEED] = pi_sat_scalar(speed_c - air[AIR_VT], integ[I_SPEED], g[G_SPEED_KP],
                                         g[G_SPEED_KI], 0.0, 1.0, dt, thr_trim)  # fmt: skip
     return thr
 
@@ -249,7 +272,7 @@ def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, thr_
 def ndi_scratch(n_terms):
     """Scratch arrays for :func:`ndi_law` (after its ``defl`` argument), for tables of up to
     ``n_terms`` terms."""
-    return (np.empty(NFV), np.empty(6), np.empty(6), np.empty(5), np.empty(3),
+    return (np.empty(6), np.empty(6), np.empty(5), np.empty(3),
             np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(N_SLOTS),
             np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
             np.zeros(3, dtype=np.bool_), np.empty((3, 3)), np.empty(3), np.empty(3))  # fmt: skip
@@ -259,14 +282,14 @@ def ndi_scratch(n_terms):
 def _ndi_many(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, gains, thr_trim,
               mass, jmat, area, span, chord, cg, tix, ci, cf, meta, vals, lo, hi, integ, dt, defl,
               thr):  # fmt: skip
-    fv, co, fm, x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem = (
+    co, fm, x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem = (
         ndi_scratch(meta.shape[0]))
     for i in range(y.shape[0]):
         thr[i] = ndi_law(y[i], air[i], defl_now[i], alt_c[i], course_c[i], speed_c[i], beta_c[i],
-                         rate_ff[i], gains[i], thr_trim[i], mass[i], jmat[i], area[i], span[i],
-                         chord[i], cg[i], ci, cf, tix[i], meta, vals, lo[i], hi[i], integ[i], dt,
-                         defl[i], fv, co, fm, x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u,
-                         fixed, amat, rhs, rem)  # fmt: skip
+                         rate_ff[i], gains[i], math.tan(gains[i, G_BANK]), thr_trim[i], mass[i],
+                         jmat[i], area[i], span[i], chord[i], cg[i], ci, cf, tix[i], meta, vals,
+                         lo[i], hi[i], integ[i], dt, defl[i], co, fm, x, rates, idx, frac, acc,
+                         bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem)  # fmt: skip
 
 
 class SuavDynamicInversion:

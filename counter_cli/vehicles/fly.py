@@ -26,15 +26,16 @@ import numpy as np
 
 from counter_cli.artifacts import HEADER_KEY, atomic_path, dumps_json, make_header
 from counter_cli.errors import InputError, ParameterError
+from counter_cli.vehicles import fused
 from counter_cli.vehicles import rigid_body as rb
 from counter_cli.vehicles.actuators import actuator_step
-from counter_cli.vehicles.aircraft import HOLD_ATMOSPHERE, AircraftForces, Fleet, _packed
+from counter_cli.vehicles.aircraft import HOLD_ATMOSPHERE, AircraftForces, Fleet, _merged
 from counter_cli.vehicles.control_common import Commands, flight_vars
 from counter_cli.vehicles.control_mav import MavAutopilot
 from counter_cli.vehicles.control_suav import SuavDynamicInversion
 from counter_cli.vehicles.earth import FlatEarth
 from counter_cli.vehicles.engine import engine_step
-from counter_cli.vehicles.fused import CONST_THROTTLE, KIND_MAV, KIND_SUAV, advance
+from counter_cli.vehicles.fused import CONST_THROTTLE, KIND_MAV, KIND_SUAV
 from counter_cli.vehicles.guidance import WaypointGuidance
 from counter_cli.vehicles.integrate import Model, propagate
 from counter_cli.vehicles.trim import TrimResult, state_for, trim_level
@@ -172,32 +173,81 @@ class Simulation:
         """``n_steps`` compiled steps (:func:`.fused.advance`) with ``commands`` held (None:
         open loop on the held surface and throttle commands). The wind field is sampled once,
         at the start positions; with ``n_steps = 1`` this is :meth:`step`."""
-        f, n = self.fleet, self.fleet.n
-        f64 = lambda a: np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=float)  # noqa: E731
-        zeros = np.zeros(n)
+        # The mission calls this every 0.1 s for a handful of vehicles, so the per-call cost
+        # matters: arrays already in the kernel's form are passed as they are (no copies), and
+        # the fleet's parameter and merged-table arguments are packed once (_fleet_args).
+        n = self.fleet.n
         if commands is None:
-            alt = course = speed = beta = ff = zeros
+            alt = course = speed = beta = ff = self._zeros_n()
         else:
-            alt, course, speed = f64(commands.alt_m), f64(commands.course_rad), f64(
-                commands.airspeed_m_s)
-            beta = zeros if commands.sideslip_rad is None else f64(commands.sideslip_rad)
-            ff = zeros if commands.course_rate_rad_s is None else f64(commands.course_rate_rad_s)
-        bp, bp_off, meta, tstart, vals = _packed(f)
-        m = f.mass
-        self.surface_cmd = np.ascontiguousarray(self.surface_cmd, dtype=float)
-        self.throttle_cmd = np.ascontiguousarray(self.throttle_cmd, dtype=float)
-        defl = np.ascontiguousarray(self.forces.deflection_rad, dtype=float)
-        thrust = np.ascontiguousarray(self.forces.thrust_N, dtype=float)
-        advance(int(n_steps), float(self.t), self.dt, commands is not None, self.y, defl, thrust,
-                 self.surface_cmd, self.throttle_cmd, self.integ, self.crashed,
-                 self.crash_time_s, self.active, self.kind, alt, course, speed, beta, ff,
-                 self.gains, self.consts, f.act_min_rad, f.act_max_rad, f.act_tau_s,
-                 f.act_rate_rad_s, f.max_thrust_N, f.engine_tau_s, f.type_index, f.area_m2,
-                 f.span_m, f.chord_m, f.cg_m, m.mass_kg, m.inertia_kg_m2, m.inertia_inv, bp,
-                 bp_off, meta, tstart, vals, self._earth_p, rb.wind_params(),
-                 self.wind(self.t, self.y[:, :3]))  # fmt: skip
-        self.forces.deflection_rad, self.forces.thrust_N = defl, thrust
+            alt = _f64n(commands.alt_m, n)
+            course = _f64n(commands.course_rad, n)
+            speed = _f64n(commands.airspeed_m_s, n)
+            beta = (self._zeros_n() if commands.sideslip_rad is None
+                    else _f64n(commands.sideslip_rad, n))  # fmt: skip
+            ff = (self._zeros_n() if commands.course_rate_rad_s is None
+                  else _f64n(commands.course_rate_rad_s, n))  # fmt: skip
+        self.surface_cmd = _f64c(self.surface_cmd)
+        self.throttle_cmd = _f64c(self.throttle_cmd)
+        forces = self.forces
+        defl = forces.deflection_rad = _f64c(forces.deflection_rad)
+        thrust = forces.thrust_N = _f64c(forces.thrust_N)
+        if self.wind_fn is None:
+            wind_extra = self._zeros_n3()
+        else:
+            wind_extra = self.wind(self.t, self.y[:, :3])
+        fused.advance_merged(
+            (int(n_steps), float(self.t), self.dt, commands is not None, self.y, defl, thrust,
+             self.surface_cmd, self.throttle_cmd, self.integ, self.crashed, self.crash_time_s,
+             self.active, self.kind, alt, course, speed, beta, ff, *self._fleet_args(),
+             wind_extra), n)  # fmt: skip
         self.t += n_steps * self.dt
+
+    def _fleet_args(self) -> tuple:
+        """The kernel's per-fleet arguments, from ``gains`` to the built-in wind parameters
+        (built once; rebuilt if ``gains`` or ``consts`` were replaced)."""
+        cached = self.__dict__.get("_fleet_args_cache")
+        if cached is None or cached[0] is not self.gains or cached[1] is not self.consts:
+            f, m = self.fleet, self.fleet.mass
+            ci, cf, meta, vals = _merged(f)
+            cached = (self.gains, self.consts, f.act_min_rad, f.act_max_rad, f.act_tau_s,
+                      f.act_rate_rad_s, f.max_thrust_N, f.engine_tau_s, f.type_index, f.area_m2,
+                      f.span_m, f.chord_m, f.cg_m, m.mass_kg, m.inertia_kg_m2, m.inertia_inv,
+                      ci, cf, meta, vals, self._earth_p, rb.wind_params())  # fmt: skip
+            self.__dict__["_fleet_args_cache"] = cached
+        return cached
+
+    def _zeros_n(self) -> np.ndarray:
+        """A read-only ``(n,)`` zero array (cached; the kernel only reads commands)."""
+        z = self.__dict__.get("_zeros_n_cache")
+        if z is None:
+            z = self.__dict__["_zeros_n_cache"] = np.zeros(self.fleet.n)
+        return z
+
+    def _zeros_n3(self) -> np.ndarray:
+        """A ``(n, 3)`` zero wind (cached; the kernel only reads it)."""
+        z = self.__dict__.get("_zeros_n3_cache")
+        if z is None:
+            z = self.__dict__["_zeros_n3_cache"] = np.zeros((self.fleet.n, 3))
+        return z
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _f64c(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array: itself when it is one already (cheap test)."""
+    if type(a) is np.ndarray and a.dtype is _F64 and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def _f64n(a, n: int) -> np.ndarray:
+    """``a`` broadcast to a C-contiguous float64 ``(n,)`` array (itself when it is one)."""
+    if (type(a) is np.ndarray and a.dtype is _F64 and a.shape == (n,)
+            and a.flags.c_contiguous):  # fmt: skip
+        return a
+    return np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=float)
 
 
 def _rows(a: np.ndarray | None, rows: np.ndarray) -> np.ndarray | None:

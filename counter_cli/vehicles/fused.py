@@ -44,7 +44,7 @@ from counter_cli.vehicles.aero_tables import N_SLOTS, compile_packed
 from counter_cli.vehicles.aircraft import rk4_vehicle
 from counter_cli.vehicles.control_common import NFV
 from counter_cli.vehicles.control_mav import mav_law
-from counter_cli.vehicles.control_suav import ndi_law, ndi_scratch
+from counter_cli.vehicles.control_suav import G_BANK, ndi_law, ndi_scratch
 
 KIND_MAV = 0
 KIND_SUAV = 1
@@ -87,6 +87,8 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
               mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
               wind_extra):  # fmt: skip
     """Rows ``r0:r1`` for ``n_steps`` steps (see the module docstring); scratch is local."""
+    if n_steps <= 0 or r1 <= r0:
+        return  # no work: no scratch either (the mission may call with zero steps)
     ns = rb.NSTATE
     # Scratch, owned here and alive until _fly_rows_b returns. Per-vehicle copies of the rows
     # (loaded once per call: the kernels index whole arrays, never views of rows).
@@ -121,7 +123,8 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
     c3 = np.empty((3, 3))
     v3 = np.empty(3)
     r3 = np.empty(3)
-    (nfv, nco, nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+    base = np.empty(N_SLOTS)
+    (nco, nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
      nrem) = ndi_scratch(meta.shape[0])  # fmt: skip
     _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, _borrow(y), _borrow(defl), _borrow(thrust),
                 _borrow(surf_cmd), _borrow(thr_cmd), _borrow(integ), _borrow(crashed),
@@ -137,7 +140,7 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
                 _borrow(cgi), _borrow(jm), _borrow(ji), _borrow(wx), _borrow(dcmd),
                 _borrow(fv), _borrow(air), _borrow(fm), _borrow(co), _borrow(x), _borrow(rates),
                 _borrow(idx), _borrow(frac), _borrow(acc), _borrow(ks), _borrow(ys), _borrow(yn),
-                _borrow(c3), _borrow(v3), _borrow(r3), _borrow(nfv), _borrow(nco), _borrow(nfm),
+                _borrow(c3), _borrow(v3), _borrow(r3), _borrow(base), _borrow(nco), _borrow(nfm),
                 _borrow(nx), _borrow(nrates), _borrow(nidx), _borrow(nfrac), _borrow(ntv),
                 _borrow(nb), _borrow(ndem), _borrow(nulo), _borrow(nuhi), _borrow(nu),
                 _borrow(nfix), _borrow(namat), _borrow(nrhs), _borrow(nrem))  # fmt: skip
@@ -149,8 +152,8 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
                 gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
                 chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
                 wind_extra, yi, di, sc, loi, hii, afac, alim, gi, csi, ii, cgi, jm, ji, wx,
-                dcmd, fv, air, fm, co, x, rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, nfv, nco,
-                nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+                dcmd, fv, air, fm, co, x, rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, base,
+                nco, nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
                 nrem):  # fmt: skip
     """:func:`_fly_rows` on borrowed views (the last arguments are its scratch)."""
     ns = rb.NSTATE
@@ -185,6 +188,7 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
         th = thrust[i]
         mi, si, bi, chi = mass[i], area[i], span[i], chord[i]
         mav = kind[i] == KIND_MAV
+        tan_bank = 0.0 if mav else math.tan(gi[G_BANK])
         for step in range(n_steps):
             t = t0 + step * dt
             if closed_loop:
@@ -194,10 +198,10 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
                                   loi, hii, ii, dt, fv, dcmd)  # fmt: skip
                 else:
                     thr = ndi_law(yi, air, di, alt_c[i], course_c[i], speed_c[i], beta_c[i],
-                                  rate_ff[i], gi, csi[CONST_THROTTLE], mi, jm, si, bi, chi, cgi,
-                                  ci, cf, k, meta, vals, loi, hii, ii, dt, dcmd, nfv, nco,
-                                  nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu,
-                                  nfix, namat, nrhs, nrem)  # fmt: skip
+                                  rate_ff[i], gi, tan_bank, csi[CONST_THROTTLE], mi, jm, si, bi,
+                                  chi, cgi, ci, cf, k, meta, vals, loi, hii, ii, dt, dcmd, nco,
+                                  nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi,
+                                  nu, nfix, namat, nrhs, nrem)  # fmt: skip
                 for j in range(3):
                     sc[j] = dcmd[j]
                 thr_c = min(max(thr, 0.0), 1.0)
@@ -213,7 +217,7 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
             # The controller's air data is that of the step's start state: RK4's first stage.
             tc = rk4_vehicle(t, yi, dt, di, th, si, bi, chi, cgi, ci, cf, k, meta, vals, mi, jm,
                              ji, earth, wind, wx, closed_loop, air, fm, co, x, rates, idx, frac,
-                             acc, ks, ys, yn, c3, v3, r3)  # fmt: skip
+                             acc, ks, ys, yn, c3, v3, r3, base)  # fmt: skip
             if not np.isnan(tc):
                 crashed[i] = True
                 crash_t[i] = tc
@@ -279,12 +283,21 @@ def advance(*args, parallel: bool | None = None) -> None:
     ``parallel``: None chooses by batch size (``PARALLEL_MIN_VEHICLES``); True/False force it.
     Both paths give bit-identical results.
     """
-    n = args[4].shape[0]
     args = args[:35] + _merged_tables(*args[35:40]) + args[40:]
+    advance_merged(args, args[4].shape[0], parallel)
+
+
+def advance_merged(args: tuple, n: int, parallel: bool | None = None) -> None:
+    """:func:`advance` with the tables already merged (``ci, cf, meta, vals`` in place of the
+    packed ``bp, bp_off, meta, tstart, vals``, as :func:`.aircraft._merged` gives them) and
+    the arguments as one tuple; ``n`` vehicles. The cheap entry for frequent small calls."""
     if parallel is None:
         parallel = n >= PARALLEL_MIN_VEHICLES
+    if not parallel or n < 2:
+        _advance(*args)
+        return
     threads = numba.get_num_threads()
-    if not parallel or threads < 2 or n < 2:
+    if threads < 2:
         _advance(*args)
         return
     _advance_parallel(min(n, threads * CHUNKS_PER_THREAD), *args)
