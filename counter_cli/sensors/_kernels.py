@@ -2,8 +2,20 @@
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
+
+
+@numba.njit(cache=True)
+def _roll_within(q, limit_deg, out):
+    """``out[i] = |roll of q[i]| <= limit_deg`` for attitudes ``q (n, 4)`` (q_ned_from_frd)."""
+    for i in range(q.shape[0]):
+        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        # The 3-2-1 roll of frames.euler321_from_quat (without the yaw and pitch).
+        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        out[i] = abs(math.degrees(roll)) <= limit_deg
 
 
 @numba.njit(cache=True)

@@ -11,11 +11,9 @@ ground), and whenever the camera is not above the ground.
 
 from __future__ import annotations
 
-import math
-
-import numba
 import numpy as np
 
+from counter_cli.sensors._kernels import _roll_within
 from counter_cli.sensors.footprint_ellipse import EllipseFootprint, ellipse_footprint
 from counter_cli.sensors.footprint_state_ellipse import (
     StateEllipseFootprint,
@@ -25,15 +23,6 @@ from counter_cli.sensors.footprint_trapezoid import TrapezoidFootprint, trapezoi
 from counter_cli.sensors.model import Sensor
 
 Footprint = EllipseFootprint | TrapezoidFootprint | StateEllipseFootprint
-
-
-@numba.njit(cache=True)
-def _roll_within(q, limit_deg, out):
-    for i in range(q.shape[0]):
-        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        # The 3-2-1 roll of frames.euler321_from_quat (without the yaw and pitch).
-        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-        out[i] = abs(math.degrees(roll)) <= limit_deg
 
 
 def sensor_on(sensor: Sensor, q_ned_from_frd: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ from functools import lru_cache
 import numba
 import numpy as np
 
+from counter_cli.sensors._kernels import _in_polygons, _roll_within
 from counter_cli.sensors.camera import mount_directions
 from counter_cli.sensors.inside import points_in_polygons
 from counter_cli.sensors.model import Camera
@@ -105,6 +106,39 @@ def _trapezoid_kernel(pos, q, offset_b, stabilized, dirs_b, max_range, on, corne
             corners[i, k, 0] = cx + t * de
             corners[i, k, 1] = cy + t * dn
         on[i] = on[i] and cz > 0.0
+
+
+@numba.njit(cache=True)
+def _footprint_and_inside(pos, q, offset_b, stabilized, dirs_b, max_range, roll_limit_deg, px,
+                          py, on, corners, hit, cam, inside):
+    """The roll limit, :func:`_trapezoid_kernel` and the even-odd test of points ``(px, py)``
+    in one compiled call (compute_footprint then contains)."""
+    _roll_within(q, roll_limit_deg, on)
+    _trapezoid_kernel(pos, q, offset_b, stabilized, dirs_b, max_range, on, corners, hit, cam)
+    _in_polygons(corners, on, px, py, inside)
+
+
+def trapezoid_footprint_and_inside(sensor, pos_enu_m: np.ndarray, q_ned_from_frd: np.ndarray,
+                                   pts_xy: np.ndarray) -> tuple[TrapezoidFootprint, np.ndarray]:
+    """``compute_footprint(sensor, ...)`` of a trapezoid sensor and its ``contains(pts_xy)``
+    (``(n, m)`` bool) in one compiled call: what the visibility test asks every step."""
+    pos = np.ascontiguousarray(pos_enu_m, dtype=np.float64).reshape(-1, 3)
+    q = np.ascontiguousarray(q_ned_from_frd, dtype=np.float64).reshape(-1, 4)
+    if len(pos) != len(q):
+        raise ValueError(f"{len(pos)} positions but {len(q)} attitudes")
+    pts = np.asarray(pts_xy, dtype=np.float64).reshape(-1, 2)
+    px, py = np.ascontiguousarray(pts.T)
+    n = len(pos)
+    dirs, offset = _camera_rays(sensor.camera)
+    on = np.empty(n, dtype=np.bool_)
+    corners = np.empty((n, 4, 2))
+    hit = np.empty((n, 4), dtype=np.bool_)
+    cam = np.empty((n, 3))
+    inside = np.zeros((n, len(pts)), dtype=np.bool_)
+    _footprint_and_inside(pos, q, offset, bool(sensor.camera.stabilized), dirs,
+                          float(sensor.max_range_m), float(sensor.roll_limit_deg), px, py, on,
+                          corners, hit, cam, inside)
+    return TrapezoidFootprint(corners, hit, cam, on), inside
 
 
 def trapezoid_footprint(

@@ -30,6 +30,7 @@ from counter_cli.errors import ParameterError
 from counter_cli.roads.lookup import RoadIndex
 from counter_cli.roads.rule import same_road_visible
 from counter_cli.sensors.footprint import Footprint, compute_footprint
+from counter_cli.sensors.footprint_trapezoid import trapezoid_footprint_and_inside
 from counter_cli.sensors.los import LineOfSight
 from counter_cli.sensors.model import Sensor
 
@@ -87,8 +88,11 @@ def visibility(
     """
     pos = np.asarray(pos_enu_m, dtype=float).reshape(-1, 3)
     tgt = np.asarray(target_xy, dtype=float).reshape(-1, 2)
-    fp = compute_footprint(sensor, pos, q_ned_from_frd)
-    inside = fp.contains(tgt)
+    if sensor.footprint == "trapezoid":
+        fp, inside = trapezoid_footprint_and_inside(sensor, pos, q_ned_from_frd, tgt)
+    else:
+        fp = compute_footprint(sensor, pos, q_ned_from_frd)
+        inside = fp.contains(tgt)
     ok = inside
     road_ok = np.ones_like(inside)
     if sensor.uses_road_rule:
