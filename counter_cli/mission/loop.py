@@ -552,13 +552,13 @@ class MissionLoop:
         nt = len(self.targets)
         if nt == 0:
             return
-        by_type: dict[str, list[Agent]] = {}
-        for a in self.agents:
-            if self.phase[a.row] == FLYING:
-                by_type.setdefault(a.spec.type, []).append(a)
-        for _vt, group in by_type.items():
-            rows = np.array([a.row for a in group])
-            sensor = group[0].sensor
+        flying = self.phase == FLYING
+        for sensor, members, member_rows in self._sensor_groups():
+            fly = flying[member_rows]
+            if not fly.any():
+                continue
+            rows = member_rows[fly]
+            group = [a for a, f in zip(members, fly, strict=True) if f]
             vis = visibility(sensor, y[rows, :3], q[rows], self.txy, roads=self.roads,
                              los=self.los, target_road=self.target_road)
             fp = vis.footprint
@@ -837,6 +837,17 @@ class MissionLoop:
             if a.route is not None and a.route.done:
                 if not self._plan_pass(a):
                     self._task_failed(a)
+
+    def _sensor_groups(self) -> list[tuple[Sensor, list[Agent], np.ndarray]]:
+        """``(sensor, agents, rows)`` per vehicle type (one sensor each), in team order."""
+        groups = getattr(self, "_groups", None)
+        if groups is None:
+            by_type: dict[str, list[Agent]] = {}
+            for a in self.agents:
+                by_type.setdefault(a.spec.type, []).append(a)
+            groups = [(g[0].sensor, g, np.array([a.row for a in g])) for g in by_type.values()]
+            self._groups = groups
+        return groups
 
     def _recovery_point(self) -> np.ndarray:
         rc = self.m.recovery
