@@ -7,12 +7,18 @@ extra), measured in this same invocation (see bench_dynamics.jsbsim_rate). JSBSi
 FGFDMExec per aircraft, so its per-vehicle rate does not depend on N; it is measured with up
 to 10 instances.
 
+At N = 1000 it also prints the two-thread scaling of that same run: serial and parallel
+``advance`` calls interleaved in pairs, the median of the pairs' time ratios. On a shared VM
+each core's speed drifts by up to 1.5x from one run to the next (the host), so a serial figure
+from one moment and a parallel one from another do not give the scaling; adjacent pairs do.
+
 Run: ``make bench`` (or ``.venv/bin/python benchmarks/bench_vehicles.py``).
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT, best_time_s, write_result  # noqa: E402
 from bench_dynamics import jsbsim_rate  # noqa: E402
 
+from counter_cli.vehicles import fused  # noqa: E402
 from counter_cli.vehicles.aircraft import Fleet  # noqa: E402
 from counter_cli.vehicles.control_common import Commands  # noqa: E402
 from counter_cli.vehicles.fly import Simulation  # noqa: E402
@@ -46,6 +53,24 @@ def simulation(vehicle_file: Path, n: int) -> tuple[Simulation, Commands]:
     return sim, cmd
 
 
+def two_thread_scaling(sim: Simulation, cmd: Commands, n_steps: int, pairs: int = 9) -> float:
+    """Median over ``pairs`` of (serial time / parallel time) of adjacent ``advance`` calls."""
+    ratios = []
+    saved = fused.PARALLEL_MIN_VEHICLES
+    try:
+        for _ in range(pairs):
+            times = []
+            for threshold in (sys.maxsize, 1):  # serial, then parallel
+                fused.PARALLEL_MIN_VEHICLES = threshold
+                t0 = time.perf_counter()
+                sim.advance(cmd, n_steps)
+                times.append(time.perf_counter() - t0)
+            ratios.append(times[0] / times[1])
+    finally:
+        fused.PARALLEL_MIN_VEHICLES = saved
+    return float(np.median(ratios))
+
+
 def main() -> None:
     jsb: dict[int, float | None] = {}
     for name in ("mav", "suav"):
@@ -64,6 +89,9 @@ def main() -> None:
                 print(f"vehicles_{name}_n{n}: {rate:.4g} vehicle-steps/s (jsbsim not installed)")
                 continue
             write_result(f"vehicles_{name}_n{n}", rate, "vehicle-steps/s", "jsbsim-c172x", jsb[k])
+            if n == SIZES[-1]:
+                x = two_thread_scaling(sim, cmd, n_steps)
+                print(f"vehicles_{name}_n{n}: two threads {x:.2f}x serial (paired median)")
 
 
 if __name__ == "__main__":

@@ -17,9 +17,10 @@ held over the call. Per step and vehicle, in this order (the same as
 Every vehicle's arithmetic is independent of the others, so batches of identical vehicles give
 identical rows, and the loop runs vehicle by vehicle (all steps of one, then the next), which
 keeps each vehicle's working set in registers and L1. :func:`advance` splits large batches
-(``PARALLEL_MIN_VEHICLES`` and up) into row chunks run on all cores (numba ``prange``); each
-chunk owns its scratch, and the per-vehicle arithmetic is the same code, so the results are
-bit-identical to the serial loop. Small batches (a mission's few vehicles) stay serial.
+(``PARALLEL_MIN_VEHICLES`` and up) into row chunks that all cores take from a shared queue
+(numba ``prange`` over the threads, an atomic counter; dynamic, so a slower core takes fewer
+chunks); each chunk owns its scratch, and the per-vehicle arithmetic is the same code, so the
+results are bit-identical to the serial loop. Small batches (a mission's few vehicles) stay serial.
 
 The hot loop avoids array views (``y[i]``, slices): each creates an array struct with atomic
 reference-count traffic. Per-vehicle rows are copied into scratch arrays once per call, and the
@@ -52,7 +53,12 @@ CONST_THROTTLE = 2  # column of the per-row constants holding the trim throttle 
 # From this many vehicles on, advance() runs on all cores (a parallel region costs tens of
 # microseconds; the mission's handful of vehicles stays serial).
 PARALLEL_MIN_VEHICLES = 32
-CHUNKS_PER_THREAD = 4
+# Rows per chunk of the parallel path. Threads take chunks one at a time from a shared counter
+# (numba's prange, on its OpenMP layer, splits statically even with set_parallel_chunksize):
+# when one core runs slower (a VM's vCPUs are slowed unevenly by their host; frozen rows cost
+# nothing) the other takes more chunks, and the end-of-call wait is at most about one chunk.
+# A chunk's setup (its scratch) costs a few microseconds, a row-step about one.
+CHUNK_ROWS = 16
 
 
 @intrinsic
@@ -78,6 +84,23 @@ def _borrow(typingctx, arr):
         return out._getvalue()
 
     return arr(arr), codegen
+
+
+@intrinsic
+def _take(typingctx, counter):
+    """Atomically ``counter[0] += 1``, returning the old value (``counter``: int64, 1-d).
+
+    The work queue of :func:`_advance_parallel`: each value is handed to exactly one thread.
+    """
+    if not (isinstance(counter, numba.types.Array) and counter.dtype == numba.types.int64):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        one = ir.Constant(ir.IntType(64), 1)
+        return builder.atomic_rmw("add", ary.data, one, "seq_cst")
+
+    return numba.types.int64(counter), codegen
 
 
 @numba.njit(cache=True)
@@ -247,19 +270,26 @@ def _advance(n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, i
 
 
 @numba.njit(cache=True, parallel=True)
-def _advance_parallel(n_chunks, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
-                      thr_cmd, integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c,
-                      beta_c, rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust,
-                      eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, ci, cf, meta,
-                      vals, earth, wind, wind_extra):  # fmt: skip
-    """:func:`_advance` with the rows split into ``n_chunks`` chunks run in parallel."""
+def _advance_parallel(n_threads, n_chunks, n_steps, t0, dt, closed_loop, y, defl, thrust,
+                      surf_cmd, thr_cmd, integ, crashed, crash_t, active, kind, alt_c, course_c,
+                      speed_c, beta_c, rate_ff, gains, consts, lo, hi, act_tau, act_rate,
+                      max_thrust, eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, ci, cf,
+                      meta, vals, earth, wind, wind_extra):  # fmt: skip
+    """:func:`_advance` with the rows split into ``n_chunks`` chunks, which ``n_threads``
+    workers take one at a time from a shared counter (dynamic scheduling; see ``CHUNK_ROWS``).
+    Which thread flies a row changes nothing in its arithmetic: bit-identical to the serial."""
     n = y.shape[0]
-    for c in numba.prange(n_chunks):
-        _fly_rows(c * n // n_chunks, (c + 1) * n // n_chunks, n_steps, t0, dt, closed_loop, y,
-                  defl, thrust, surf_cmd, thr_cmd, integ, crashed, crash_t, active, kind, alt_c,
-                  course_c, speed_c, beta_c, rate_ff, gains, consts, lo, hi, act_tau, act_rate,
-                  max_thrust, eng_tau, tix, area, span, chord, cg, mass, jmat, jinv, ci, cf,
-                  meta, vals, earth, wind, wind_extra)  # fmt: skip
+    counter = np.zeros(1, dtype=np.int64)
+    for _w in numba.prange(n_threads):
+        while True:
+            c = _take(counter)
+            if c >= n_chunks:
+                break
+            _fly_rows(c * n // n_chunks, (c + 1) * n // n_chunks, n_steps, t0, dt, closed_loop,
+                      y, defl, thrust, surf_cmd, thr_cmd, integ, crashed, crash_t, active, kind,
+                      alt_c, course_c, speed_c, beta_c, rate_ff, gains, consts, lo, hi, act_tau,
+                      act_rate, max_thrust, eng_tau, tix, area, span, chord, cg, mass, jmat,
+                      jinv, ci, cf, meta, vals, earth, wind, wind_extra)  # fmt: skip
 
 
 _MERGED: dict[int, tuple] = {}
@@ -300,4 +330,4 @@ def advance_merged(args: tuple, n: int, parallel: bool | None = None) -> None:
     if threads < 2:
         _advance(*args)
         return
-    _advance_parallel(min(n, threads * CHUNKS_PER_THREAD), *args)
+    _advance_parallel(threads, max(threads, -(-n // CHUNK_ROWS)), *args)

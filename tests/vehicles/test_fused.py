@@ -52,7 +52,12 @@ def _state(sim: Simulation) -> list[np.ndarray]:
             sim.throttle_cmd, sim.crashed, sim.crash_time_s]  # fmt: skip
 
 
-def test_parallel_advance_is_bit_identical_to_serial(types, monkeypatch):
+@pytest.mark.parametrize("chunk_rows", [1, 5, 16, 1000])
+def test_parallel_advance_is_bit_identical_to_serial(types, monkeypatch, chunk_rows):
+    """Serial and parallel agree exactly for any chunking: with 64 rows, chunks of 1 (64
+    chunks), 5 (13, the last short), 16 (4) and 1000 (one per thread). A chunk flown twice
+    or skipped by the shared queue would leave its rows off."""
+    monkeypatch.setattr(fused, "CHUNK_ROWS", chunk_rows)
     runs = []
     for threshold in (10**9, 2):  # serial, then forced parallel
         monkeypatch.setattr(fused, "PARALLEL_MIN_VEHICLES", threshold)
@@ -72,8 +77,8 @@ def test_parallel_advance_is_bit_identical_to_serial(types, monkeypatch):
 
 
 def test_parallel_path_runs_on_threads(types):
-    """Forcing the parallel kernel on a small batch gives the serial result too (chunks of
-    one row: every row its own chunk)."""
+    """Forcing the parallel kernel on a small batch gives the serial result too (3 rows in
+    as many chunks as threads; empty chunks when there are more threads than rows)."""
     out = []
     for parallel in (False, True):
         sim, cmd = _fleet_sim(types, 3)
