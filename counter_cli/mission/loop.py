@@ -204,6 +204,9 @@ class MissionLoop:
         self.comms = Comms(mission.comms, kinds, self.rng["comms"], self.los)
         self.link_up = {a.id: None for a in self.agents}
         self.prev_vis: dict[str, np.ndarray] = {}
+        # what the sensors saw this step (written by _sense, logged by record)
+        self.footprints = np.full((len(self.agents), 4, 2), np.nan)
+        self.sensor_on = np.zeros(len(self.agents), bool)
         self.prev_ident: dict[str, np.ndarray] = {}
         self.prev_heading = np.zeros(len(self.agents))
         self.prev_pos = self.sim.y[:, :3].copy()
@@ -565,14 +568,14 @@ class MissionLoop:
             if fp.kind == "trapezoid":
                 self.footprints[rows] = np.where(fp.on[:, None, None], fp.boundary(), np.nan)
             self.sensor_on[rows] = fp.on
-            if vis.visible.any():
+            any_seen = bool(vis.visible.any())
+            if any_seen:
                 aim = target_points_enu(self.txy, sensor.identification.target_height_m)
                 _cyc, can_detect, can_ident = resolution_grades(
                     sensor.camera, sensor.identification, fp.camera_enu_m, aim,
                     self.targets.length_m, self.targets.width_m)
             else:  # nothing in view: the grades are never read
                 can_detect = can_ident = np.zeros_like(vis.visible)
-            any_seen = bool(vis.visible.any())
             for k, a in enumerate(group):
                 # (rows of this step's fresh arrays: kept as they are, never written to)
                 seen = vis.visible[k]
@@ -1092,13 +1095,11 @@ class MissionLoop:
         y = self.sim.y.copy()  # the simulation integrates in place: log copies, not views
         _q, att = attitudes(y)
         airspeed = self.sim.air()[:, AIR_VT]
-        n = len(self.agents)
         batt = np.array([1.0 if self.phase[a.row] == STOWED else
                          max(0.0, 1.0 - ((self.t if a.t_landed_s is None else a.t_landed_s)
                                          - a.t_launch_s) / a.spec.endurance_s)
                          for a in self.agents])
-        fp = getattr(self, "footprints", np.full((n, 4, 2), np.nan))
-        on = getattr(self, "sensor_on", np.zeros(n, bool))
+        fp, on = self.footprints, self.sensor_on
         self.log.append(
             self.t, x_m=y[:, 0], y_m=y[:, 1], z_m=y[:, 2], roll_deg=att[:, 0],
             pitch_deg=att[:, 1], heading_deg=att[:, 2],

@@ -1,12 +1,13 @@
 """Route following for the whole team in one compiled call per major step.
 
 Each flying vehicle follows its route (:class:`counter_cli.mission.loop.Route`): straight legs
-by the vector field of :func:`counter_cli.vehicles.guidance.line_course`, switching to the next
+by the vector field of :func:`counter_cli.vehicles.guidance.line_course_one`, switching to the next
 leg when the along-track fraction reaches 1 (cyclic routes wrap; others end, ``done``), and an
-orbit about the last waypoint (:func:`counter_cli.vehicles.guidance.loiter_course`, clockwise,
+orbit about the last waypoint (:func:`counter_cli.vehicles.guidance.loiter_course_one`, clockwise,
 with the course-rate feed-forward ``V_g / R``) once a route is done or has a single point.
-The per-vehicle arithmetic is that of those two functions; here it runs for every vehicle in
-one numba loop because the mission asks every 0.1 s for a handful of vehicles, where numpy's
+Those two functions are the guidance laws themselves (the numpy entry points of
+:mod:`counter_cli.vehicles.guidance` call them too); here they run for every vehicle in one
+numba loop because the mission asks every 0.1 s for a handful of vehicles, where numpy's
 per-call overhead dominated.
 """
 
@@ -17,22 +18,11 @@ import math
 import numba
 import numpy as np
 
+from counter_cli.vehicles.guidance import line_course_one, loiter_course_one
+
 # Per-vehicle gains row: path gain (1/m), course approach angle chi_inf (rad), orbit radius (m),
 # orbit gain.
 G_PATH, G_CHI_INF, G_RADIUS, G_ORBIT = range(4)
-
-
-@numba.njit(cache=True, inline="always")
-def _line(px, py, sx, sy, ex, ey, path_gain, chi_inf):
-    # guidance.line_course for one vehicle: (course rad, along-track fraction)
-    qx, qy = ex - sx, ey - sy
-    length = max(math.hypot(qx, qy), 1e-9)
-    qe, qn = qx / length, qy / length
-    chi_q = math.atan2(qe, qn)
-    re, rn = px - sx, py - sy
-    cross = re * qn - rn * qe  # positive to the right of the direction of travel
-    along = (re * qe + rn * qn) / length
-    return chi_q - chi_inf * (2.0 / math.pi) * math.atan(path_gain * cross), along
 
 
 @numba.njit(cache=True)
@@ -44,21 +34,18 @@ def _follow(pos, vel, wp, wp_start, leg, cyclic, done, flying, gains, alt, cours
         k = b - a
         px, py = pos[i, 0], pos[i, 1]
         if k < 2 or done[i]:
-            # guidance.loiter_course about the last point, direction +1 (clockwise)
-            cx, cy = wp[b - 1, 0], wp[b - 1, 1]
-            de, dn = px - cx, py - cy
-            d = math.hypot(de, dn)
+            # orbit about the last point, clockwise (direction +1)
             r = gains[i, G_RADIUS]
-            course[i] = math.atan2(de, dn) + (
-                0.5 * math.pi + math.atan(gains[i, G_ORBIT] * (d - r) / r))
+            course[i] = loiter_course_one(px, py, wp[b - 1, 0], wp[b - 1, 1], r,
+                                          gains[i, G_ORBIT], 1.0)
             rate[i] = math.hypot(vel[i, 0], vel[i, 1]) / r
             alt[i] = wp[b - 1, 2]
             continue
         for _ in range(k):
             s = a + (leg[i] - 1) % k
             e = a + leg[i] % k
-            c, along = _line(px, py, wp[s, 0], wp[s, 1], wp[e, 0], wp[e, 1],
-                             gains[i, G_PATH], gains[i, G_CHI_INF])
+            c, _cross, along = line_course_one(px, py, wp[s, 0], wp[s, 1], wp[e, 0], wp[e, 1],
+                                               gains[i, G_PATH], gains[i, G_CHI_INF])
             if along < 1.0:
                 course[i] = c
                 alt[i] = wp[e, 2]

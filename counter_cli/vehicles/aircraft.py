@@ -226,17 +226,18 @@ def _fm_kernel(air, defl, thrust, tix, area, span, chord, cg, ci, cf, meta, vals
                        tix[k], meta, vals, coef[k], fm[k], x, rates, idx, frac, acc)  # fmt: skip
 
 
+# Hold the atmosphere over a step's RK4 stages in the closed loop (see rk4_vehicle), as JSBSim
+# updates its atmosphere once per frame. Against US-76 at every stage: 8e-5 m (MAV) and 3e-6 m
+# (SUAV) after a 60 s climbing turn (+40 m, 120 deg). Saves three US-76 evaluations per step.
+# The rigid-body integrator (integrate.py, the NASA check cases) still evaluates it per stage.
+HOLD_ATMOSPHERE = True
+
 # The RK4 stage's leaves, inlined into rk4_vehicle (numba IR inlining): a compiled call passes
 # every array argument as a struct of its fields, and these run four times per step. The same
 # Python functions as rigid_body's and integrate's (the same arithmetic, so the same results).
 # The closed loop's kernels are compiled without reference counting (``_nrt=False``: they never
 # allocate; the arrays are owned by the caller), which removes the NRT_incref/NRT_decref calls
 # numba otherwise makes for every array passed to a compiled call.
-# Hold the atmosphere over a step's RK4 stages in the closed loop (see rk4_vehicle), as JSBSim
-# updates its atmosphere once per frame. Against US-76 at every stage: 8e-5 m (MAV) and 3e-6 m
-# (SUAV) after a 60 s climbing turn (+40 m, 120 deg). Saves three US-76 evaluations per step.
-# The rigid-body integrator (integrate.py, the NASA check cases) still evaluates it per stage.
-HOLD_ATMOSPHERE = True
 _air_data_inl = numba.njit(inline="always", _nrt=False)(rb.air_data_core.py_func)
 _derivative_inl = numba.njit(inline="always", _nrt=False)(rb.derivative_at.py_func)
 _finish_inl = numba.njit(inline="always", _nrt=False)(_finish_vehicle.py_func)

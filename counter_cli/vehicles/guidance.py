@@ -21,34 +21,78 @@ Waypoints are ENU metres: ``x`` east, ``y`` north, ``z`` altitude.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from counter_cli.vehicles.control_common import Commands
 
 
+@numba.njit(cache=True, inline="always")
+def loiter_course_one(px, py, cx, cy, radius_m, orbit_gain, direction):
+    """Course command (rad, compass) of one vehicle at ``(px, py)`` orbiting ``(cx, cy)``."""
+    de, dn = px - cx, py - cy
+    d = math.hypot(de, dn)
+    return math.atan2(de, dn) + direction * (
+        0.5 * math.pi + math.atan(orbit_gain * (d - radius_m) / radius_m))
+
+
+@numba.njit(cache=True, inline="always")
+def line_course_one(px, py, sx, sy, ex, ey, path_gain, chi_inf):
+    """``(course rad, cross-track m (positive right), along-track fraction)`` of one vehicle at
+    ``(px, py)`` following the line ``(sx, sy) -> (ex, ey)``."""
+    qx, qy = ex - sx, ey - sy
+    length = max(math.hypot(qx, qy), 1e-9)
+    qe, qn = qx / length, qy / length
+    chi_q = math.atan2(qe, qn)
+    re, rn = px - sx, py - sy
+    cross = re * qn - rn * qe  # positive to the right of the direction of travel
+    along = (re * qe + rn * qn) / length
+    return chi_q - chi_inf * (2.0 / math.pi) * math.atan(path_gain * cross), cross, along
+
+
+@numba.njit(cache=True)
+def _loiter_many(pos, centre, radius, gain, direction, out):
+    for i in range(pos.shape[0]):
+        out[i] = loiter_course_one(pos[i, 0], pos[i, 1], centre[i, 0], centre[i, 1], radius[i],
+                                   gain[i], direction[i])
+
+
+@numba.njit(cache=True)
+def _line_many(pos, start, end, gain, chi_inf, course, cross, along):
+    for i in range(pos.shape[0]):
+        course[i], cross[i], along[i] = line_course_one(
+            pos[i, 0], pos[i, 1], start[i, 0], start[i, 1], end[i, 0], end[i, 1], gain[i],
+            chi_inf[i])
+
+
+def _rows(a, n: int, width: int | None = None) -> np.ndarray:
+    shape = (n,) if width is None else (n, width)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), shape))
+
+
 def loiter_course(pos_enu: np.ndarray, centre_enu: np.ndarray, radius_m: np.ndarray,
                   orbit_gain: np.ndarray, direction: np.ndarray) -> np.ndarray:  # fmt: skip
     """Course commands ``(n,)`` (rad, compass) for orbits; arrays broadcast over ``(n,)``."""
-    de = pos_enu[:, 0] - centre_enu[:, 0]
-    dn = pos_enu[:, 1] - centre_enu[:, 1]
-    d = np.hypot(de, dn)
-    bearing = np.arctan2(de, dn)
-    return bearing + direction * (0.5 * np.pi + np.arctan(orbit_gain * (d - radius_m) / radius_m))
+    n = len(pos_enu)
+    out = np.empty(n)
+    _loiter_many(_rows(np.asarray(pos_enu)[:, :2], n, 2),
+                 _rows(np.asarray(centre_enu)[..., :2], n, 2), _rows(radius_m, n),
+                 _rows(orbit_gain, n), _rows(direction, n), out)
+    return out
 
 
 def line_course(pos_enu: np.ndarray, start_enu: np.ndarray, end_enu: np.ndarray,
                 path_gain: np.ndarray, chi_inf: np.ndarray):  # fmt: skip
     """Course command ``(n,)``, cross-track error ``(n,)`` m (positive right) and along-track
     fraction ``(n,)`` for following the lines ``start -> end`` (``(n, 3)`` each)."""
-    q = end_enu[:, :2] - start_enu[:, :2]
-    length = np.maximum(np.hypot(q[:, 0], q[:, 1]), 1e-9)
-    qe, qn = q[:, 0] / length, q[:, 1] / length
-    chi_q = np.arctan2(qe, qn)
-    re = pos_enu[:, 0] - start_enu[:, 0]
-    rn = pos_enu[:, 1] - start_enu[:, 1]
-    cross = re * qn - rn * qe  # positive to the right of the direction of travel
-    along = (re * qe + rn * qn) / length
-    course = chi_q - chi_inf * (2.0 / np.pi) * np.arctan(path_gain * cross)
+    n = len(pos_enu)
+    course, cross, along = np.empty(n), np.empty(n), np.empty(n)
+    _line_many(_rows(np.asarray(pos_enu)[:, :2], n, 2),
+               _rows(np.asarray(start_enu)[..., :2], n, 2),
+               _rows(np.asarray(end_enu)[..., :2], n, 2), _rows(path_gain, n),
+               _rows(chi_inf, n), course, cross, along)
     return course, cross, along
 
 
