@@ -60,6 +60,14 @@ PARALLEL_MIN_VEHICLES = 32
 # A chunk's setup (its scratch) costs a few microseconds, a row-step about one.
 CHUNK_ROWS = 16
 
+# The per-step calls of the vehicle loop, inlined into it (numba IR inlining): a compiled call
+# passes every array argument as the struct of its fields (the SUAV law takes
+# about forty), which costs tens of nanoseconds per vehicle-step. The
+# same Python functions, so the same arithmetic and the same results.
+_mav_law_inl = numba.njit(forceinline=True, _nrt=False)(mav_law.py_func)
+_ndi_law_inl = numba.njit(forceinline=True, _nrt=False)(ndi_law.py_func)
+_rk4_inl = numba.njit(forceinline=True, _nrt=False)(rk4_vehicle.py_func)
+
 
 @intrinsic
 def _borrow(typingctx, arr):
@@ -217,10 +225,10 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
             if closed_loop:
                 rb.air_data_scalar(yi, earth, wind, wx, air, c3, v3, r3)
                 if mav:
-                    thr = mav_law(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i], gi, csi,
+                    thr = _mav_law_inl(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i], gi, csi,
                                   loi, hii, ii, dt, fv, dcmd)  # fmt: skip
                 else:
-                    thr = ndi_law(yi, air, di, alt_c[i], course_c[i], speed_c[i], beta_c[i],
+                    thr = _ndi_law_inl(yi, air, di, alt_c[i], course_c[i], speed_c[i], beta_c[i],
                                   rate_ff[i], gi, tan_bank, csi[CONST_THROTTLE], mi, jm, si, bi,
                                   chi, cgi, ci, cf, k, meta, vals, loi, hii, ii, dt, dcmd, nco,
                                   nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi,
@@ -238,7 +246,7 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
             target = min(max(thr_c, 0.0), 1.0) * max_thrust[i]
             th = th + (target - th) * efac
             # The controller's air data is that of the step's start state: RK4's first stage.
-            tc = rk4_vehicle(t, yi, dt, di, th, si, bi, chi, cgi, ci, cf, k, meta, vals, mi, jm,
+            tc = _rk4_inl(t, yi, dt, di, th, si, bi, chi, cgi, ci, cf, k, meta, vals, mi, jm,
                              ji, earth, wind, wx, closed_loop, air, fm, co, x, rates, idx, frac,
                              acc, ks, ys, yn, c3, v3, r3, base)  # fmt: skip
             if not np.isnan(tc):
