@@ -44,7 +44,7 @@ import math
 import numba
 import numpy as np
 
-from counter_cli.vehicles.aero_tables import N_SLOTS, eval_merged, slope_merged
+from counter_cli.vehicles.aero_tables import N_SLOTS, eval_merged_held, slope_merged
 from counter_cli.vehicles.aircraft import Fleet, _merged, fm_from_coef, table_inputs, wind_axes
 from counter_cli.vehicles.control_common import (
     _S,
@@ -165,16 +165,19 @@ def allocate(b: np.ndarray, demand: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarr
 @numba.njit(cache=True, _nrt=False)
 def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, tan_bank, thr_trim,
             mass, jmat, area, b, c, cg, ci, cf, tset, meta, vals, lo, hi, integ, dt, defl, co, fm,
-            x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs,
+            x, rates, idx, frac, acc, base, held, bmat, dem, ulo, uhi, u, fixed, amat, rhs,
             rem):  # fmt: skip
     """One vehicle's dynamic inversion (module docstring): surface commands into
     ``defl (3,)``, integrators ``integ (3,)`` advanced in place; returns the throttle.
     ``tan_bank`` is ``tan(g[G_BANK])`` (a per-vehicle constant, computed by the caller).
 
     The rest are scratch (whole arrays, allocated once per kernel call): ``co, fm (6,)``,
-    ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``, ``acc (N_SLOTS,)``,
+    ``x (5,)``, ``rates (3,)``, ``idx (5,) int``, ``frac (5,)``, ``acc, base (N_SLOTS,)``,
     ``bmat, amat (3, 3)``, ``dem, ulo, uhi, u, rhs, rem (3,)``, ``fixed (3,) bool`` (see
-    :func:`ndi_scratch`).
+    :func:`ndi_scratch`). With ``held``, ``base``, ``idx[2:5]`` and ``frac[2:5]`` already hold
+    the table lookups of the deflections ``defl_now`` (the closed loop's last RK4 step looked
+    them up: the actuators have not moved since), and only α and β are looked up
+    (:func:`.aero_tables.eval_merged_held`, bit-identical).
     """
     # Flight variables (control_common.flight_vars_scalar's equations; the yaw is not needed).
     # The sines and cosines of roll and pitch come from the same quaternion terms as the
@@ -205,7 +208,7 @@ def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, tan_
     # B is the force model applied to the central difference of the coefficients, which
     # looks up again only the terms that use the moved surface (aero_tables.slope_merged).
     table_inputs(air, defl_now, b, c, x, rates)
-    eval_merged(x, rates, ci, cf, tset, meta, vals, co, acc, idx, frac)
+    eval_merged_held(x, rates, ci, cf, tset, meta, vals, co, acc, idx, frac, base, not held)
     qs = air[AIR_QBAR] * area
     ca, sa, cb, sb = wind_axes(air)
     fm_from_coef(co, qs, ca, sa, cb, sb, 0.0, b, c, cg, fm)
@@ -273,7 +276,7 @@ def ndi_scratch(n_terms):
     """Scratch arrays for :func:`ndi_law` (after its ``defl`` argument), for tables of up to
     ``n_terms`` terms."""
     return (np.empty(6), np.empty(6), np.empty(5), np.empty(3),
-            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(N_SLOTS),
+            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(N_SLOTS), np.empty(N_SLOTS),
             np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
             np.zeros(3, dtype=np.bool_), np.empty((3, 3)), np.empty(3), np.empty(3))  # fmt: skip
 
@@ -282,14 +285,14 @@ def ndi_scratch(n_terms):
 def _ndi_many(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, gains, thr_trim,
               mass, jmat, area, span, chord, cg, tix, ci, cf, meta, vals, lo, hi, integ, dt, defl,
               thr):  # fmt: skip
-    co, fm, x, rates, idx, frac, acc, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem = (
+    co, fm, x, rates, idx, frac, acc, base, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem = (
         ndi_scratch(meta.shape[0]))
     for i in range(y.shape[0]):
         thr[i] = ndi_law(y[i], air[i], defl_now[i], alt_c[i], course_c[i], speed_c[i], beta_c[i],
                          rate_ff[i], gains[i], math.tan(gains[i, G_BANK]), thr_trim[i], mass[i],
                          jmat[i], area[i], span[i], chord[i], cg[i], ci, cf, tix[i], meta, vals,
                          lo[i], hi[i], integ[i], dt, defl[i], co, fm, x, rates, idx, frac, acc,
-                         bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem)  # fmt: skip
+                         base, False, bmat, dem, ulo, uhi, u, fixed, amat, rhs, rem)  # fmt: skip
 
 
 class SuavDynamicInversion:

@@ -60,13 +60,15 @@ PARALLEL_MIN_VEHICLES = 32
 # A chunk's setup (its scratch) costs a few microseconds, a row-step about one.
 CHUNK_ROWS = 16
 
-# The per-step calls of the vehicle loop, inlined into it (numba IR inlining): a compiled call
-# passes every array argument as the struct of its fields (the SUAV law takes
-# about forty), which costs tens of nanoseconds per vehicle-step. The
-# same Python functions, so the same arithmetic and the same results.
+# The per-step calls of the vehicle loop, inlined into it by LLVM (``forceinline``): a compiled
+# call passes every array argument as the struct of its fields (the SUAV law and the RK4 step
+# take about forty), which cost about 0.2 us of the SUAV's 1.2 us vehicle-step. The same Python
+# functions, so the same arithmetic and results (numba's IR-level ``inline="always"`` cannot
+# inline these: they call other inlined functions).
 _mav_law_inl = numba.njit(forceinline=True, _nrt=False)(mav_law.py_func)
 _ndi_law_inl = numba.njit(forceinline=True, _nrt=False)(ndi_law.py_func)
 _rk4_inl = numba.njit(forceinline=True, _nrt=False)(rk4_vehicle.py_func)
+_air_data_inl = numba.njit(forceinline=True, _nrt=False)(rb.air_data_core.py_func)
 
 
 @intrinsic
@@ -155,7 +157,8 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
     v3 = np.empty(3)
     r3 = np.empty(3)
     base = np.empty(N_SLOTS)
-    (nco, nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+    # The SUAV law's scratch; its table lookups share idx, frac and base with the RK4 step.
+    (nco, nfm, nx, nrates, _idx, _frac, ntv, _base, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
      nrem) = ndi_scratch(meta.shape[0])  # fmt: skip
     _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, _borrow(y), _borrow(defl), _borrow(thrust),
                 _borrow(surf_cmd), _borrow(thr_cmd), _borrow(integ), _borrow(crashed),
@@ -172,7 +175,7 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
                 _borrow(fv), _borrow(air), _borrow(fm), _borrow(co), _borrow(x), _borrow(rates),
                 _borrow(idx), _borrow(frac), _borrow(acc), _borrow(ks), _borrow(ys), _borrow(yn),
                 _borrow(c3), _borrow(v3), _borrow(r3), _borrow(base), _borrow(nco), _borrow(nfm),
-                _borrow(nx), _borrow(nrates), _borrow(nidx), _borrow(nfrac), _borrow(ntv),
+                _borrow(nx), _borrow(nrates), _borrow(ntv),
                 _borrow(nb), _borrow(ndem), _borrow(nulo), _borrow(nuhi), _borrow(nu),
                 _borrow(nfix), _borrow(namat), _borrow(nrhs), _borrow(nrem))  # fmt: skip
 
@@ -184,7 +187,7 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
                 chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
                 wind_extra, yi, di, sc, loi, hii, afac, alim, gi, csi, ii, cgi, jm, ji, wx,
                 dcmd, fv, air, fm, co, x, rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, base,
-                nco, nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+                nco, nfm, nx, nrates, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
                 nrem):  # fmt: skip
     """:func:`_fly_rows` on borrowed views (the last arguments are its scratch)."""
     ns = rb.NSTATE
@@ -223,16 +226,19 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
         for step in range(n_steps):
             t = t0 + step * dt
             if closed_loop:
-                rb.air_data_scalar(yi, earth, wind, wx, air, c3, v3, r3)
+                _air_data_inl(yi, earth, wind, wx, air, c3, v3, r3, True)
                 if mav:
-                    thr = _mav_law_inl(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i], gi, csi,
-                                  loi, hii, ii, dt, fv, dcmd)  # fmt: skip
+                    thr = _mav_law_inl(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i],
+                                       gi, csi, loi, hii, ii, dt, fv, dcmd)  # fmt: skip
                 else:
-                    thr = _ndi_law_inl(yi, air, di, alt_c[i], course_c[i], speed_c[i], beta_c[i],
-                                  rate_ff[i], gi, tan_bank, csi[CONST_THROTTLE], mi, jm, si, bi,
-                                  chi, cgi, ci, cf, k, meta, vals, loi, hii, ii, dt, dcmd, nco,
-                                  nfm, nx, nrates, nidx, nfrac, ntv, nb, ndem, nulo, nuhi,
-                                  nu, nfix, namat, nrhs, nrem)  # fmt: skip
+                    # From the second step on, the last RK4 step's deflection lookups (in
+                    # idx, frac, base) are those of di: the law reuses them.
+                    thr = _ndi_law_inl(yi, air, di, alt_c[i], course_c[i], speed_c[i],
+                                       beta_c[i], rate_ff[i], gi, tan_bank, csi[CONST_THROTTLE],
+                                       mi, jm, si, bi, chi, cgi, ci, cf, k, meta, vals, loi, hii,
+                                       ii, dt, dcmd, nco, nfm, nx, nrates, idx, frac, ntv, base,
+                                       step > 0, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
+                                       nrem)  # fmt: skip
                 for j in range(3):
                     sc[j] = dcmd[j]
                 thr_c = min(max(thr, 0.0), 1.0)
@@ -247,8 +253,8 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
             th = th + (target - th) * efac
             # The controller's air data is that of the step's start state: RK4's first stage.
             tc = _rk4_inl(t, yi, dt, di, th, si, bi, chi, cgi, ci, cf, k, meta, vals, mi, jm,
-                             ji, earth, wind, wx, closed_loop, air, fm, co, x, rates, idx, frac,
-                             acc, ks, ys, yn, c3, v3, r3, base)  # fmt: skip
+                          ji, earth, wind, wx, closed_loop, air, fm, co, x, rates, idx, frac,
+                          acc, ks, ys, yn, c3, v3, r3, base)  # fmt: skip
             if not np.isnan(tc):
                 crashed[i] = True
                 crash_t[i] = tc
