@@ -136,7 +136,7 @@ def ecef_from_geodetic_scalar(lat, lon, h, a, f):
     return (n + h) * cl * math.cos(lon), (n + h) * cl * math.sin(lon), (n * (1.0 - e2) + h) * sl
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, forceinline=True)  # called per RK4 stage: no call overhead
 def dcm_e_from_ned_scalar(pos, earth, out):
     """Write ``C_E_from_NED`` (3, 3) at E-frame position ``pos``; return the altitude (m)."""
     if earth[EARTH_KIND] == KIND_FLAT:

@@ -64,11 +64,14 @@ CHUNK_ROWS = 16
 # call passes every array argument as the struct of its fields (the SUAV law and the RK4 step
 # take about forty), which cost about 0.2 us of the SUAV's 1.2 us vehicle-step. The same Python
 # functions, so the same arithmetic and results (numba's IR-level ``inline="always"`` cannot
-# inline these: they call other inlined functions).
-_mav_law_inl = numba.njit(forceinline=True, _nrt=False)(mav_law.py_func)
-_ndi_law_inl = numba.njit(forceinline=True, _nrt=False)(ndi_law.py_func)
-_rk4_inl = numba.njit(forceinline=True, _nrt=False)(rk4_vehicle.py_func)
-_air_data_inl = numba.njit(forceinline=True, _nrt=False)(rb.air_data_core.py_func)
+# inline these: they call other inlined functions). They and the loop use numpy's error model:
+# a float division is a division, without the branch that raises ZeroDivisionError (the
+# divisors here are guarded where they can vanish).
+_HOT = {"forceinline": True, "_nrt": False, "error_model": "numpy"}
+_mav_law_inl = numba.njit(**_HOT)(mav_law.py_func)
+_ndi_law_inl = numba.njit(**_HOT)(ndi_law.py_func)
+_rk4_inl = numba.njit(**_HOT)(rk4_vehicle.py_func)
+_air_data_inl = numba.njit(**_HOT)(rb.air_data_core.py_func)
 
 
 @intrinsic
@@ -180,7 +183,7 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
                 _borrow(nfix), _borrow(namat), _borrow(nrhs), _borrow(nrem))  # fmt: skip
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
 def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, integ,
                 crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff,
                 gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
