@@ -265,6 +265,17 @@ class _Runner:
                     self.pipeline.path,
                 )
             inputs[ref.role] = sha256_path(path)
+        # Files read through the inputs (a mission's airframes, aero tables, sensors) count as
+        # inputs too, keyed "role:label". One that cannot be read or found makes the stage
+        # stale, and running it reports the problem in the stage's own words.
+        paths = {ref.role: self.input_path(stage, ref) for ref in stage.inputs}
+        try:
+            refs = stage.command.referenced(paths)
+        except CounterError as exc:
+            inputs["references"] = f"unreadable: {exc}"
+        else:
+            for label, path in sorted(refs.items()):
+                inputs[label] = sha256_path(path) if Path(path).exists() else "missing"
         return {
             "command": stage.command.name,
             "producer": PRODUCER,

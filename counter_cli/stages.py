@@ -13,6 +13,7 @@ import importlib
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 
@@ -26,6 +27,10 @@ class StageCommand:
         inputs: keyword names that take input paths (required unless in ``optional_inputs``).
         outputs: keyword names that take output paths (all required).
         optional_inputs: input names that may be omitted.
+        references: "module:function" giving the files a stage reads through its inputs
+            (a mission's airframes, aero tables and sensors): called with the input paths
+            by role, it returns ``{label: path}``; the pipeline hashes them with the inputs,
+            so editing one makes the stage stale. None: the inputs are all it reads.
     """
 
     name: str
@@ -33,16 +38,26 @@ class StageCommand:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     optional_inputs: tuple[str, ...] = ()
+    references: str | None = None
 
     def load(self) -> Callable[..., dict[str, Any]]:
-        module, func = self.target.split(":")
-        return getattr(importlib.import_module(module), func)
+        return _resolve(self.target)
+
+    def referenced(self, inputs: dict[str, Path]) -> dict[str, Path]:
+        """The files read through ``inputs`` (role -> path), by label; empty without
+        ``references``."""
+        return {} if self.references is None else dict(_resolve(self.references)(inputs))
 
     def param_names(self) -> set[str]:
         """Keyword names of the function that are neither inputs nor outputs."""
         sig = inspect.signature(self.load())
         files = set(self.inputs) | set(self.optional_inputs) | set(self.outputs)
         return {n for n in sig.parameters if n not in files}
+
+
+def _resolve(target: str) -> Callable[..., Any]:
+    module, func = target.split(":")
+    return getattr(importlib.import_module(module), func)
 
 
 COMMANDS: dict[str, StageCommand] = {
@@ -77,6 +92,7 @@ COMMANDS: dict[str, StageCommand] = {
             ("mission", "city", "roads", "targets"),
             ("output",),
             optional_inputs=("wind",),
+            references="counter_cli.mission.references:mission_references",
         ),
         StageCommand(
             "render",

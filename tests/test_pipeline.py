@@ -182,3 +182,55 @@ def test_not_toml_is_refused(tmp_path):
     p.write_text("[[stage]\nname=")
     with pytest.raises(Exception, match="not valid TOML"):
         pl.load_pipeline(p)
+
+
+def test_mission_stage_is_stale_when_a_file_its_mission_names_changes(tmp_path, monkeypatch):
+    """A mission's airframes, their aero tables and its sensors are read through the mission
+    file: editing any of them makes the stage stale, naming the file's role."""
+    import shutil
+
+    from tests.conftest import ROOT
+
+    monkeypatch.setattr(pl, "COMMANDS", {"mission run": stages.COMMANDS["mission run"]})
+    for sub in ("missions", "vehicles", "sensors"):
+        shutil.copytree(ROOT / "assets" / sub, tmp_path / "assets" / sub)
+    for name in ("city.glb", "roads.geojson", "targets.geojson"):
+        (tmp_path / name).write_text(name)  # only hashed here, never read
+    p = tmp_path / "p.toml"
+    p.write_text(textwrap.dedent("""
+        schema_version = 1
+        name = "m"
+
+        [[stage]]
+        name = "run"
+        command = "mission run"
+        outputs = { output = "run" }
+        [stage.inputs]
+        mission = "assets/missions/counter.toml"
+        city = "city.glb"
+        roads = "roads.geojson"
+        targets = "targets.geojson"
+    """))
+    pipeline = pl.load_pipeline(p)
+    stage = pipeline.stages["run"]
+    runner = pl._Runner(pipeline, tmp_path / "out")
+    before = runner.fingerprint(stage)
+    assert {"mission:suav.airframe", "mission:suav.aero", "mission:suav.sensor",
+            "mission:mav.airframe", "mission:mav.aero", "mission:mav.sensor"} <= set(
+        before["inputs"])
+    (tmp_path / "out" / "run").mkdir(parents=True)
+    entry = {**before, "outputs": {"output": pl.sha256_path(tmp_path / "out" / "run")}}
+    assert runner.stale_reason(stage, entry) is None
+    for rel, role in (("vehicles/mav_aero.toml", "mission:mav.aero"),
+                      ("sensors/suav_gimbal.toml", "mission:suav.sensor"),
+                      ("vehicles/suav.toml", "mission:suav.airframe")):
+        f = tmp_path / "assets" / rel
+        f.write_text(f.read_text() + "\n# edited\n")
+        assert runner.stale_reason(stage, entry) == f"input '{role}' changed"
+        entry = {**runner.fingerprint(stage), "outputs": entry["outputs"]}
+    # A mission that no longer loads: stale (running it reports the error), not a crash here.
+    m = tmp_path / "assets" / "missions" / "counter.toml"
+    m.write_text(m.read_text().replace('airframe = "../vehicles/mav.toml"',
+                                       'airframe = "../vehicles/gone.toml"'))
+    assert runner.stale_reason(stage, entry) == "input 'mission' changed"
+    assert runner.fingerprint(stage)["inputs"]["references"].startswith("unreadable: ")
