@@ -14,7 +14,9 @@ from counter_cli.errors import InputError
 
 
 def inspect(
-    path: Path = typer.Argument(..., help="An artifact: .glb, .geojson, .json, .jsonl, .nc, .toml"),
+    path: Path = typer.Argument(
+        ..., help="An artifact: .glb, .geojson, .json, .jsonl, .nc, .png, .toml"
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the header as JSON."),
 ) -> None:
     """Print an artifact's header: format, schema version, producer, inputs (sha256), params.

@@ -62,6 +62,8 @@ def run(
 
     A stage is up to date when its inputs' sha256, its params and the producer version match
     the lock file (counter.lock.json) in the output folder and its outputs are unchanged.
+    A stage's command is one of: city import, roads group, targets place, wind convert,
+    wind plot, mission run, render.
 
     Example: counter run pipelines/demo.toml --out out/demo --dry-run
     """

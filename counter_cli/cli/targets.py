@@ -12,7 +12,9 @@ from counter_cli.cli import common
 from counter_cli.errors import ParameterError
 
 app = typer.Typer(
-    help="Place ground targets (MultiUAV2 types) in the city and list targets files.",
+    help="Place ground targets (MultiUAV2 types) in the city and list targets files.\n\n"
+    "Example: counter targets place city.glb roads.geojson -o targets.geojson --random roads "
+    "--count 6 --seed 7",
     no_args_is_help=True,
     rich_markup_mode="rich",
 )

@@ -62,8 +62,8 @@ def check_cmd(
         "Fly one vehicle of FILE from the first waypoint (trimmed, heading for the second) "
         "along the waypoints of a CSV (header x_m,y_m,alt_m[,airspeed_m_s]; ENU metres), then "
         "loiter about the last, under its autopilot; write the trajectory (time x vehicle "
-        "NetCDF, format counter.trajectory). Wind: --wind-uniform E,N,U m/s (write "
-        "--wind-uniform=-5,0,0 for negative values) and/or --wind, a counter.wind grid.\n\n"
+        "NetCDF, format counter.trajectory). Wind: --wind-uniform E,N,U m/s "
+        "and/or --wind, a counter.wind grid.\n\n"
         "Example: counter vehicle fly assets/vehicles/mav.toml --waypoints box.csv "
         "--wind-uniform 5,0,0 --duration 90 -o traj.nc"
     ),

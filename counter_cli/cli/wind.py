@@ -42,7 +42,8 @@ def _parse_box(box: str | None) -> list[float] | None:
 @app.command("convert")
 def convert(
     source: Path = typer.Argument(
-        ..., help="Raw binary, wind table, VTK file (.vtk .vtu .vts .vti) or OpenFOAM case."
+        ...,
+        help="Raw binary, wind table, VTK file (.vtk .vtu .vts .vti .vtr .vtp) or OpenFOAM case.",
     ),
     output: Path = typer.Option(..., "--output", "-o", help="Wind grid to write (.nc)."),
     format: str | None = typer.Option(
