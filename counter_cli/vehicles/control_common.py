@@ -153,3 +153,22 @@ def pi_sat_scalar(error, integral, kp, ki, lo, hi, dt, bias):
         trial = integral
     u = bias + kp * error + ki * trial
     return min(max(u, lo), hi), trial
+
+
+# Integrator separation for the course loops: the course integral accumulates only while the
+# course error is within this band. It is there to trim out a steady bias while a line is held
+# (e.g. crabbing in a crosswind); in a turn -- a course command that steps along a sampled
+# Dubins path, with the error tens of degrees for seconds -- it would wind up and leave a
+# standing offset on the next straight (a MAV flew look passes 5 m off the road's centre line
+# that way, off the road, and the road rule hid the target). Outside the band it is held.
+COURSE_I_BAND_RAD = math.radians(10.0)
+
+
+@numba.njit(cache=True, _nrt=False)
+def pi_sat_banded(error, integral, kp, ki, lo, hi, dt, bias, band):
+    """:func:`pi_sat_scalar` whose integral accumulates only while ``|error| < band`` (held,
+    not reset, outside it): returns ``(u, new_integral)``."""
+    if abs(error) < band:
+        return pi_sat_scalar(error, integral, kp, ki, lo, hi, dt, bias)
+    u = bias + kp * error + ki * integral
+    return min(max(u, lo), hi), integral

@@ -14,7 +14,8 @@ radians, so e.g. ``roll_kp`` is radians of aileron per radian of roll error)::
 coordinated turn at the guidance's feed-forward course rate (orbits); ``s_a, s_e, s_r`` are the
 signs of the surfaces' control power (dCl/dδa, dCm/dδe, dCn/dδr at trim), so gains are
 magnitudes and the law works with either deflection convention. Every integrator uses
-conditional integration (no wind-up while its loop is saturated); every output is clipped to its
+conditional integration (no wind-up while its loop is saturated; the course integral also only
+within `COURSE_I_BAND_RAD` of the command); every output is clipped to its
 limits. Trim values are the vehicle's trim at its nominal airspeed and altitude.
 """
 
@@ -29,6 +30,7 @@ from counter_cli.frames import G0_M_S2
 from counter_cli.vehicles import rigid_body as rb
 from counter_cli.vehicles.aircraft import Fleet, control_slopes
 from counter_cli.vehicles.control_common import (
+    COURSE_I_BAND_RAD,
     FV_ALT,
     FV_COURSE,
     FV_PITCH,
@@ -38,6 +40,7 @@ from counter_cli.vehicles.control_common import (
     NFV,
     Commands,
     flight_vars_scalar,
+    pi_sat_banded,
     pi_sat_scalar,
     wrap_pi_scalar,
 )
@@ -78,8 +81,9 @@ def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, 
     bank = g[G_BANK]
     phi_ff = math.atan(fv[FV_VG] * rate_ff / G0_M_S2)
     e_chi = wrap_pi_scalar(course_c - fv[FV_COURSE])
-    phi_c, integ[I_COURSE] = pi_sat_scalar(e_chi, integ[I_COURSE], g[G_COURSE_KP],
-                                           g[G_COURSE_KI], -bank, bank, dt, phi_ff)  # fmt: skip
+    phi_c, integ[I_COURSE] = pi_sat_banded(e_chi, integ[I_COURSE], g[G_COURSE_KP],
+                                           g[G_COURSE_KI], -bank, bank, dt, phi_ff,
+                                           COURSE_I_BAND_RAD)  # fmt: skip
     # Roll -> aileron, limits in the surface's own sign convention (the D term inside them).
     sa = c[C_SA]
     lo_a = min(lo[0] * sa, hi[0] * sa)

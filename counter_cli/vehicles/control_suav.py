@@ -34,7 +34,8 @@ The VCVS structure (paper section IV), per vehicle, from the inside out:
    error); ``χ̇_ff`` is the guidance's feed-forward course rate (orbits). The heading loop acts
    on the course (the ground track): in still air and at zero sideslip they coincide, and in
    wind the course is what waypoint navigation needs. All integrators use conditional
-   integration (no wind-up while saturated).
+   integration (no wind-up while saturated); the course integral also accumulates only within
+   ``COURSE_I_BAND_RAD`` of the commanded course (integrator separation, control_common).
 """
 
 from __future__ import annotations
@@ -48,7 +49,9 @@ from counter_cli.vehicles.aero_tables import N_SLOTS, eval_merged_held, slope_me
 from counter_cli.vehicles.aircraft import Fleet, _merged, fm_from_coef, table_inputs, wind_axes
 from counter_cli.vehicles.control_common import (
     _S,
+    COURSE_I_BAND_RAD,
     Commands,
+    pi_sat_banded,
     pi_sat_scalar,
     wrap_pi_scalar,
 )
@@ -230,8 +233,9 @@ def ndi_law(y, air, defl_now, alt_c, course_c, speed_c, beta_c, rate_ff, g, tan_
     e_chi = course_c - course
     if not (-math.pi <= e_chi < math.pi):
         e_chi = wrap_pi_scalar(e_chi)
-    chi_dot, integ[I_COURSE] = pi_sat_scalar(
-        e_chi, integ[I_COURSE], g[G_COURSE_KP], g[G_COURSE_KI], -rate_lim, rate_lim, dt, rate_ff
+    chi_dot, integ[I_COURSE] = pi_sat_banded(
+        e_chi, integ[I_COURSE], g[G_COURSE_KP], g[G_COURSE_KI], -rate_lim, rate_lim, dt, rate_ff,
+        COURSE_I_BAND_RAD,
     )
     phi_c = math.atan(v * chi_dot / G_M_S2) + phi_beta
     phi_dot_c = g[G_ROLL_KP] * (phi_c - roll)
