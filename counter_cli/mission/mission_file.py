@@ -15,6 +15,8 @@ A mission is TOML (format ``counter.mission``, ``schema_version = 1`` first)::
                       confusion = [[...]]
     [attack]   kill_probability, bda_error_probability   (wide-area search)
     [recovery] enabled = true, point_m = [x, y], radius_m = 40.0, reserve_s = 60.0
+    [wind]     profile = "log", speed_m_s, ref_height_m, from_deg, roughness_m (or exponent,
+               shear_per_s), blend_m: the ambient wind around the CFD grid of ``--wind``
     [comms]    loss_probability, line_of_sight, relay, ground_station_enu_m,
                type_latency_s = {...}, links = {"ground-suav" = {range_m, latency_s}, ...}
 
@@ -46,7 +48,10 @@ from typing import Any
 import numpy as np
 
 from counter_cli.artifacts import load_toml
-from counter_cli.errors import InputError
+from counter_cli.errors import InputError, ParameterError
+from counter_cli.wind.field import DEFAULT_BLEND_M
+from counter_cli.wind.profile import KINDS as PROFILE_KINDS
+from counter_cli.wind.profile import ZERO, BackgroundProfile
 
 FORMAT = "counter.mission"
 SCHEMA_VERSION = 1
@@ -57,7 +62,7 @@ ASSIGNMENTS = ("optimal", "iterative", "auction")
 PATTERNS = ("serpentine", "racetrack", "orbit", "expanding_square", "spiral")
 
 _TOP = {"format", "schema_version", "name", "description", "task_order", "assignment",
-        "timing", "search", "planning", "identification", "attack", "comms", "recovery",
+        "timing", "search", "planning", "identification", "attack", "comms", "recovery", "wind",
         "vehicle"}
 
 
@@ -144,6 +149,17 @@ class RecoverySpec:
 
 
 @dataclass(frozen=True)
+class AmbientWind:
+    """``[wind]``: the mean wind around the CFD grid given with ``--wind`` (the grid covers a
+    neighbourhood; outside it, and above it, the flow is the undisturbed boundary layer its
+    inflow came from), and the distance over which the grid's boundary values blend into it
+    (:class:`~counter_cli.wind.field.GridWind`). Without a grid the run is in still air."""
+
+    profile: BackgroundProfile = ZERO
+    blend_m: float = DEFAULT_BLEND_M
+
+
+@dataclass(frozen=True)
 class Link:
     range_m: float
     latency_s: float
@@ -185,6 +201,7 @@ class Mission:
     path: Path
     doc: dict[str, Any]
     recovery: RecoverySpec = RecoverySpec()
+    wind: AmbientWind = AmbientWind()
 
     def spec(self, vtype: str) -> VehicleSpec:
         return next(v for v in self.vehicles if v.type == vtype)
@@ -452,6 +469,7 @@ def parse_mission(doc: dict[str, Any], path: str | os.PathLike[str]) -> Mission:
                                                   positive=True),
                             c.num(r, "reserve_s", "[recovery]", 60.0, lo=0.0))
     return Mission(
+        wind=_wind(c, doc.get("wind")),
         name=name,
         description=str(doc.get("description", "")),
         task_order=order,
@@ -459,6 +477,35 @@ def parse_mission(doc: dict[str, Any], path: str | os.PathLike[str]) -> Mission:
         timing=timing, search=search, planning=planning, identification=ident, attack=attack,
         comms=comms, vehicles=vehicles, path=p, doc=doc, recovery=recovery,
     )
+
+
+_WIND_KEYS = {"profile", "speed_m_s", "ref_height_m", "from_deg", "exponent", "roughness_m",
+              "shear_per_s", "blend_m"}
+
+
+def _wind(c: _Check, raw: Any) -> AmbientWind:
+    w = c.table(raw, "wind", _WIND_KEYS)
+    if not w:
+        return AmbientWind()
+    kind = c.choice(w, "profile", "[wind]", ("none", *PROFILE_KINDS), "none")
+    blend = c.num(w, "blend_m", "[wind]", DEFAULT_BLEND_M, lo=0.0)
+    if kind == "none":
+        return AmbientWind(ZERO, blend)
+    dflt = BackgroundProfile()
+    shear = w.get("shear_per_s")
+    try:
+        profile = BackgroundProfile(
+            kind=kind,
+            speed_mps=c.num(w, "speed_m_s", "[wind]", lo=0.0),
+            ref_height_m=c.num(w, "ref_height_m", "[wind]", dflt.ref_height_m, positive=True),
+            from_deg=c.num(w, "from_deg", "[wind]", dflt.from_deg),
+            exponent=c.num(w, "exponent", "[wind]", dflt.exponent),
+            roughness_m=c.num(w, "roughness_m", "[wind]", dflt.roughness_m, positive=True),
+            shear_per_s=None if shear is None else c.num(w, "shear_per_s", "[wind]"),
+        )
+    except ParameterError as exc:
+        raise c.fail(f"[wind]: {exc}") from exc
+    return AmbientWind(profile, blend)
 
 
 def load_mission(path: str | os.PathLike[str]) -> Mission:

@@ -59,7 +59,8 @@ def prepare(mission: Path, city: Path, roads: Path, wind: Path | None, targets: 
         from counter_cli.wind.field import GridWind
         from counter_cli.wind.grid import read_wind
 
-        wind_fn = GridWind(read_wind(wind))
+        ambient = plan.wind
+        wind_fn = GridWind(read_wind(wind), background=ambient.profile, blend_m=ambient.blend_m)
     loop = MissionLoop(plan, city_model, index, geoms, None, tset, seed, duration_s)
     if wind_fn is not None:
         loop.set_wind(wind_fn)

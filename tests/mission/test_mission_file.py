@@ -24,6 +24,10 @@ def test_bundled_missions_load():
     assert m.timing.major_step_s == 0.1 and m.timing.dynamics_step_s == 0.01
     assert m.comms.link("suav", "mav").range_m == 3000.0
     assert m.recovery.enabled and m.recovery.point_m is None  # below the ground station
+    # the ambient wind around the CFD grid: the bundled case's inflow
+    assert (m.wind.profile.kind, m.wind.profile.speed_mps, m.wind.profile.from_deg) == (
+        "log", 5.0, 240.0)
+    assert m.wind.blend_m == 30.0
     w = load_mission(WAS)
     assert w.task_order == "wide_area_search"
     assert {"classify", "attack", "verify"} <= set(w.spec("uav").roles)
@@ -59,6 +63,10 @@ def edited(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
     ("[comms]", "[recovery]\npoint_m = [1.0]\n[comms]", "point_m must be [x, y]"),
     ("[comms]", "[recovery]\nenabled = 1\n[comms]", "enabled must be true or false"),
     ("[comms]", "[recovery]\nradius_m = -5\n[comms]", "radius_m"),
+    ('profile = "log"', 'profile = "cubic"', "profile must be one of none, uniform"),
+    ("roughness_m = 0.5", "roughness_m = 20.0", "log profile needs 0 < roughness"),
+    ("speed_m_s = 5.0", "speed_m_s = -5.0", "speed_m_s must be in"),
+    ("blend_m = 30.0", "blend_m = 30.0\ngust = 3", "[wind]: unknown key 'gust'"),
 ])
 def test_bad_missions(tmp_path, old, new, message):
     path = edited(tmp_path, old, new)
@@ -88,3 +96,26 @@ def test_study_copy_changes_only_the_carried_count(tmp_path):
     m = load_mission(out)
     assert m.spec("mav").count == 2 and m.spec("suav").count == 1
     assert m.spec("mav").airframe.resolve() == (ROOT / "assets/vehicles/mav.toml").resolve()
+
+
+def test_ambient_wind_surrounds_the_grid_and_defaults_to_still_air(tmp_path):
+    """Outside the CFD grid (and above it) the mission's wind is its [wind] profile; inside,
+    the grid; a mission without [wind] has still air around the grid."""
+    import numpy as np
+
+    from counter_cli.mission.mission_file import _Check, _wind
+    from counter_cli.wind.field import GridWind
+    from counter_cli.wind.grid import read_wind
+
+    m = load_mission(COUNTER)
+    grid = read_wind(ROOT / "assets/wind/wind.nc")
+    field = GridWind(grid, background=m.wind.profile, blend_m=m.wind.blend_m)
+    far = np.array([[600.0, 600.0, 70.0], [-500.0, 400.0, 300.0]])
+    assert np.allclose(field(0.0, far), m.wind.profile(0.0, far))
+    speed = np.hypot(*m.wind.profile(0.0, far)[:, :2].T)
+    # log law, 5 m/s at 10 m, z0 = 0.5 m: ln(z / z0) / ln(10 / z0)
+    assert speed == pytest.approx(5.0 * np.log(far[:, 2] / 0.5) / np.log(20.0))
+    inside = np.array([[0.0, 0.0, 20.0]])
+    assert np.allclose(field(0.0, inside), GridWind(grid)(0.0, inside))
+    still = _wind(_Check(COUNTER), None)
+    assert still.profile.speed_mps == 0.0
