@@ -82,6 +82,7 @@ class Task:
     kind: str  # identify | classify | attack | verify
     heading_deg: float | None = None
     tried: list[float] = field(default_factory=list)
+    fruitless: list[float] = field(default_factory=list)  # pass headings that gave no look
     passes: int = 0
     claim_s: float = math.inf  # the ETA it was assigned with (settles double claims)
     valid_looks: int = 0  # usable looks of the vehicle on the target when the pass began
@@ -743,7 +744,10 @@ class MissionLoop:
         j = task.target
         valid_now = sum(1 for v, _h in a.looks.get(j, []) if v > 0)
         if task.tried and valid_now == task.valid_looks:
-            task.tried.pop()  # the last pass gave no usable look (too high, hidden): retry it
+            # The last pass gave no usable look (too high, hidden, the road rule unmet from
+            # that side): its heading does not block a re-look, but another heading is tried
+            # first (a target at the end of a parking lot can be seen from the lot only one way).
+            task.fruitless.append(task.tried.pop())
         task.valid_looks = valid_now
         own = a.looks.get(j, []) + [x for (by, _k), x in
                                     self.look_store[a.id].get(j, {}).items() if by != a.id]
@@ -760,10 +764,16 @@ class MissionLoop:
         course = float(np.degrees(np.arctan2(y[3], y[4])))
         # MultiUAV2 plans re-looks from the estimated pose (and type): here the designation's
         # position and heading estimate; the size is the true one (docs/mission.md, Limits).
-        h = bh.choose_look_heading(cands, vals_all, heads, h_est,
-                                   float(self.targets.length_m[j]), float(self.targets.width_m[j]),
-                                   self.m.planning.relook_sep_deg, course,
-                                   usable=lambda hh: self._pass_usable(a, j, hh))
+        def choose(avoid: list[float]) -> float | None:  # avoid: headings also kept off
+            return bh.choose_look_heading(cands, vals_all + [0.0] * len(avoid), heads + avoid,
+                                          h_est, float(self.targets.length_m[j]),
+                                          float(self.targets.width_m[j]),
+                                          self.m.planning.relook_sep_deg, course,
+                                          usable=lambda hh: self._pass_usable(a, j, hh))
+
+        h = choose(task.fruitless)
+        if h is None and task.fruitless:
+            h = choose([])  # nothing else left: a fruitless heading again
         if h is None or task.passes >= self.m.planning.max_looks:
             return False
         task.heading_deg = h

@@ -350,3 +350,31 @@ def test_ground_contact_is_a_crash_event_and_the_run_goes_on(world, tmp_path):
         loop.step()
     assert loop.phase[suav.row] == rf.PHASES.index("crashed")
     assert np.isfinite(loop.sim.y).all()
+
+
+def test_a_pass_that_gave_no_look_is_not_simply_flown_again(world, tmp_path):
+    """A target near the end of a parking lot is seen from the lot only one way along it: when
+    a pass gives no usable look, the next pass comes from another heading, and a fruitless
+    heading is flown again only when no other is left."""
+    from counter_cli.frames import angle_diff_deg
+    from counter_cli.mission.loop import Task
+    from counter_cli.mission.stage import prepare
+    from counter_cli.targets.stage import place_targets
+
+    lot = tmp_path / "lot.geojson"
+    place_targets(city=world / "city.glb", roads=world / "roads.geojson", output=lot, seed=0,
+                  placements=[{"mode": "explicit", "x": 13.85, "y": -418.2,
+                               "heading_deg": 96.7, "type": "truck"}])
+    loop = prepare(mission(tmp_path), world / "city.glb", world / "roads.geojson", None, lot, 1,
+                   10.0)
+    suav, mav = loop.agents[0], loop.agents[1]
+    assert loop.road_dir[0] is not None  # in a lot: passes run along the lot's long axis
+    loop._release(mav, suav)
+    loop._start_task(mav, Task(0, "identify"))
+    first = mav.task.heading_deg
+    assert loop._plan_pass(mav)  # the first pass gave no look (none was recorded)
+    second = mav.task.heading_deg
+    assert abs(float(angle_diff_deg(first, second))) == pytest.approx(180.0)
+    assert loop._plan_pass(mav)  # neither gave one: a fruitless heading again, not a failure
+    assert mav.task.fruitless == [first, second]
+    assert mav.task.heading_deg in (first, second)
