@@ -22,6 +22,7 @@ of a second). Every message, delivered or not, is a record in :attr:`Comms.log`.
 from __future__ import annotations
 
 import heapq
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -78,6 +79,7 @@ class Comms:
         self._queue: list[tuple[float, int, Message]] = []
         self._next_id = 1
         self._hops: dict[tuple[str, str], bool] | None = None  # see moved()
+        self._links: dict[tuple[str, str], Any] = {}
 
     def moved(self) -> None:
         """Positions or live nodes changed: forget the hop answers given so far, and keep new
@@ -101,18 +103,27 @@ class Comms:
     def _hop_now(self, a: str, b: str) -> bool:
         if a not in self.alive or b not in self.alive:
             return False
-        link = self.spec.link(self.kinds[a], self.kinds[b])
+        link = self._link(a, b)
         if link is None:
             return False
         pa, pb = self.positions[a], self.positions[b]
-        if float(np.linalg.norm(pa - pb)) > link.range_m:
+        d = np.asarray(pa - pb, dtype=np.float64).ravel()
+        # np.linalg.norm of a vector is sqrt(d.dot(d)); the same without its overhead
+        if math.sqrt(float(d.dot(d))) > link.range_m:
             return False
         if self.los is not None:
-            return bool(self.los.visible_segments(pa[None, :], pb[None, :])[0])
+            return self.los.segment_visible(pa, pb)
         return True
 
+    def _link(self, a: str, b: str):
+        """The link between two nodes' kinds (None: none), looked up once per node pair."""
+        key = (a, b)
+        if key not in self._links:
+            self._links[key] = self.spec.link(self.kinds[a], self.kinds[b])
+        return self._links[key]
+
     def _latency(self, a: str, b: str) -> float:
-        link = self.spec.link(self.kinds[a], self.kinds[b])
+        link = self._link(a, b)
         return self.spec.default_latency_s if link is None else link.latency_s
 
     def route(self, src: str, dst: str) -> list[str] | None:

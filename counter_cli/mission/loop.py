@@ -19,6 +19,12 @@ Each major step (``timing.major_step_s``, 0.1 s like MultiUAV2):
    carrier's state;
 8. guidance turns each vehicle's route (or orbit) into autopilot commands; a row is logged.
 
+The continuous per-step work is compiled, each part beside its numpy reference path and giving
+its bits: sensing (:mod:`~counter_cli.mission.sensing`), the ends of step 2
+(:mod:`~counter_cli.mission.hazards`), guidance (:mod:`~counter_cli.mission.route_guidance`)
+and the log row (:mod:`~counter_cli.mission.record`); Python handles what happens (events,
+messages, plans).
+
 Randomness: one generator per consumer, spawned from the run's seed in a fixed order
 (:data:`CONSUMERS`), so adding a consumer never changes another's draws.
 """
@@ -36,13 +42,16 @@ import shapely
 from counter_cli.city.model import City
 from counter_cli.mission import assignment as asg
 from counter_cli.mission import behaviours as bh
+from counter_cli.mission import hazards as hz
 from counter_cli.mission.comms import Comms
 from counter_cli.mission.dubins import heading_vector, path_to_standoff
 from counter_cli.mission.mission_file import Mission, VehicleSpec
 from counter_cli.mission.pose import attitudes
+from counter_cli.mission.record import SteadyWindMemo, record_row
 from counter_cli.mission.route_guidance import TeamGuidance
 from counter_cli.mission.runfiles import PHASES, TrajectoryLog
 from counter_cli.mission.search import search_route, split_area
+from counter_cli.mission.sensing import MissionSensing, SenseState
 from counter_cli.mission.tasks import MACHINES, Beliefs
 from counter_cli.progress import track
 from counter_cli.roads.lookup import RoadIndex
@@ -50,6 +59,7 @@ from counter_cli.sensors import atr
 from counter_cli.sensors.los import LineOfSight
 from counter_cli.sensors.model import Sensor
 from counter_cli.sensors.resolution import resolution_grades
+from counter_cli.sensors.team import TeamSensing
 from counter_cli.sensors.visibility import target_points_enu, visibility
 from counter_cli.targets.model import TargetSet
 from counter_cli.vehicles.aircraft import Fleet
@@ -58,6 +68,7 @@ from counter_cli.vehicles.fly import Simulation
 from counter_cli.vehicles.rigid_body import AIR_VT
 from counter_cli.vehicles.trim import state_for, trim_level
 from counter_cli.vehicles.vehicle_file import Vehicle
+from counter_cli.wind.field import GridWind
 
 CONSUMERS = ("designation", "identification", "comms", "attack", "bda")
 STOWED, FLYING, LANDED, CRASHED, BATTERY_OUT = (PHASES.index(p) for p in PHASES)
@@ -87,6 +98,48 @@ class Task:
     valid_looks: int = 0  # usable looks of the vehicle on the target when the pass began
 
 
+class Known(dict):
+    """A planner's picture of the others: row -> their last reported ``(pos, course, task
+    target, task kind)``. Counts its changes (``version``), every mutating method included, so
+    the re-plan key re-reads it only after a change."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.version = 0
+
+    def __setitem__(self, key, value) -> None:
+        super().__setitem__(key, value)
+        self.version += 1
+
+    def __delitem__(self, key) -> None:
+        super().__delitem__(key)
+        self.version += 1
+
+    def __ior__(self, other):
+        self.version += 1
+        return super().__ior__(other)
+
+    def pop(self, *args):
+        self.version += 1
+        return super().pop(*args)
+
+    def popitem(self):
+        self.version += 1
+        return super().popitem()
+
+    def clear(self) -> None:
+        self.version += 1
+        super().clear()
+
+    def update(self, *args, **kwargs) -> None:
+        self.version += 1
+        super().update(*args, **kwargs)
+
+    def setdefault(self, key, default=None):
+        self.version += 1
+        return super().setdefault(key, default)
+
+
 @dataclass
 class Agent:
     """Runtime state of one vehicle (a row of the fleet)."""
@@ -105,7 +158,7 @@ class Agent:
     looks: dict[int, list[tuple[float, float]]] = field(default_factory=dict)  # own looks
     # planner view: row -> (target, t_assigned) and row -> last reported (pos, course, task)
     assigned: dict[int, tuple[int, float]] = field(default_factory=dict)
-    known: dict[int, tuple[np.ndarray, float, int, str | None]] = field(default_factory=dict)
+    known: dict[int, tuple[np.ndarray, float, int, str | None]] = field(default_factory=Known)
     pending_reports: dict[int, tuple[float, dict]] = field(default_factory=dict)
     attempts: dict[int, int] = field(default_factory=dict)
     failed: set[tuple[int, int]] = field(default_factory=set)  # (row, target) look plans failed
@@ -194,6 +247,7 @@ class MissionLoop:
                 self.road_foot[j] = axis[1]
         self._build_team()
         self.beliefs = Beliefs([a.id for a in self.agents] + ["ground"], nt)
+        self._build_step_tables()
         # agent -> target -> (3,) estimate: x, y (ENU m) and the target's heading (deg)
         self.estimate = {a.id: {} for a in self.agents}
         # processor -> target -> {(looker, look number): (value, heading_deg)}
@@ -202,13 +256,11 @@ class MissionLoop:
         self.atr_best = np.zeros(nt)
         kinds = {a.id: a.spec.type for a in self.agents} | {"ground": "ground"}
         self.comms = Comms(mission.comms, kinds, self.rng["comms"], self.los)
+        for a in self.agents:  # views of the positions copied from the state each step
+            self.comms.positions[a.id] = self._comms_pos[a.row]
         self.link_up = {a.id: None for a in self.agents}
-        self.prev_vis: dict[str, np.ndarray] = {}
         # what the sensors saw this step (written by _sense, logged by record)
-        self.footprints = np.full((len(self.agents), 4, 2), np.nan)
-        self.sensor_on = np.zeros(len(self.agents), bool)
-        self.prev_ident: dict[str, np.ndarray] = {}
-        self.prev_heading = np.zeros(len(self.agents))
+        self._build_sensing()
         self.prev_pos = self.sim.y[:, :3].copy()
         self.prev_vel = self.sim.y[:, 3:6].copy()
         self.log = TrajectoryLog(
@@ -305,6 +357,10 @@ class MissionLoop:
         self.sim.active[:] = self.phase != STOWED  # stowed rows are frozen (they ride along)
 
     def set_wind(self, wind_fn) -> None:
+        if type(wind_fn) is GridWind:
+            # A steady field: the log's air data at the end of a step and the next step's
+            # dynamics sample the same positions; one evaluation serves both.
+            wind_fn = SteadyWindMemo(wind_fn)
         self.sim.wind_fn = wind_fn
         self.sim.model.wind_fn = wind_fn
 
@@ -338,10 +394,10 @@ class MissionLoop:
             self._speed = np.array([a.spec.speed_m_s for a in self.agents])
         flying = self.phase == FLYING
         routes = []
-        for a in self.agents:
-            if flying[a.row] and a.route is None:  # nothing to fly: orbit where it is
+        for a, f in zip(self.agents, flying.tolist(), strict=True):
+            if f and a.route is None:  # nothing to fly: orbit where it is
                 a.route = Route(y[a.row, :3].copy()[None, :], done=True)
-            routes.append(a.route if flying[a.row] else None)
+            routes.append(a.route if f else None)
         alt = self._alt_default.copy()
         course = np.arctan2(y[:, 3], y[:, 4])
         rate = np.zeros(n)
@@ -359,10 +415,17 @@ class MissionLoop:
                 break
 
     def finished(self) -> bool:
+        """Whether every target reached its terminal state in the ground's picture (looked at
+        afresh only when that picture or a reported type changed)."""
         st = self.beliefs.of("ground")
+        key = (st.tobytes(), self.reported_type.tobytes())
+        if self._finished_on is not None and self._finished_on[:2] == key:
+            return self._finished_on[2]
         done = self.machine.index(self.machine.done_state)
         need = np.array([self._terminal_ok(j, st[j], done) for j in range(len(self.targets))])
-        return bool(len(self.targets)) and bool(need.all())
+        out = bool(len(self.targets)) and bool(need.all())
+        self._finished_on = (*key, out)
+        return out
 
     def _terminal_ok(self, j: int, s: int, done: int) -> bool:
         if s >= done:
@@ -372,8 +435,12 @@ class MissionLoop:
                 and not self._is_target_type(int(self.reported_type[j])))
 
     def _is_target_type(self, type_number: int) -> bool:
-        rows = np.flatnonzero(self.targets.type_number == type_number)
-        return bool(self.targets.is_target[rows[0]]) if len(rows) else True
+        known = self._target_type_cache.get(type_number)
+        if known is None:  # the targets never change: look each type up once
+            rows = np.flatnonzero(self.targets.type_number == type_number)
+            known = bool(self.targets.is_target[rows[0]]) if len(rows) else True
+            self._target_type_cache[type_number] = known
+        return known
 
     def step(self) -> None:
         cmd = self.commands
@@ -390,8 +457,8 @@ class MissionLoop:
             self._status()
             self.next_status_s = self.t + self.m.planning.status_period_s
         # Re-plan on events (what a planner knows changed) and at least every replan_s.
-        key = self._plan_key()
-        if key != self._planned_on or self.t + 1e-9 >= self.next_plan_s:
+        # (the key only when the period has not already called for a plan)
+        if self.t + 1e-9 >= self.next_plan_s or self._plan_key() != self._planned_on:
             self._plan()
             self.next_plan_s = self.t + self.m.planning.replan_s
             self._planned_on = self._plan_key()
@@ -399,6 +466,30 @@ class MissionLoop:
         self.record()
 
     def _after_dynamics(self) -> None:
+        """Stowed vehicles ride along; crashes and empty batteries end vehicles (compiled
+        decisions, :mod:`counter_cli.mission.hazards`; Python ends the rows it names)."""
+        sim = self.sim
+        why = self._why
+        ends = hz.after_dynamics(sim.y, self.phase, self._carrier, sim.crashed, self.prev_pos,
+                                 self.prev_vel, self.t, self._t_launch, self._endurance, FLYING,
+                                 STOWED, *self._scene, *self._seg_scratch, why)
+        if ends == 0:
+            return
+        if ends < 0:  # a batch for the Embree backend
+            self._after_dynamics_numpy()
+            return
+        for cause, phase, name, extra in ((hz.GROUND, CRASHED, "crashed", {"cause": "ground"}),
+                                          (hz.BUILDING, CRASHED, "crashed",
+                                           {"cause": "building"}),
+                                          (hz.BATTERY, BATTERY_OUT, "battery_out", {})):
+            for r in np.flatnonzero(why == cause):
+                self._end(self.agents[r], phase, name, **extra)
+        self.prev_pos = sim.y[:, :3].copy()
+        self.prev_vel = sim.y[:, 3:6].copy()
+
+    def _after_dynamics_numpy(self) -> None:
+        """The reference form of :meth:`_after_dynamics` (numpy, and Embree when the building
+        test has a large batch)."""
         sim = self.sim
         for a in self.agents:
             if self.phase[a.row] == STOWED:
@@ -421,6 +512,35 @@ class MissionLoop:
         self.prev_pos = sim.y[:, :3].copy()
         self.prev_vel = sim.y[:, 3:6].copy()
 
+    def _build_step_tables(self) -> None:
+        """Per-row constants and scratch of the compiled per-step parts (after the team)."""
+        n = len(self.agents)
+        self._carrier = np.array([max(a.carrier, 0) for a in self.agents], dtype=np.int64)
+        self._endurance = np.array([a.spec.endurance_s for a in self.agents], dtype=np.float64)
+        # launch and landing times (NaN: not landed), kept with the agents' own fields
+        self._t_launch = np.array([a.t_launch_s for a in self.agents], dtype=np.float64)
+        self._t_landed = np.full(n, np.nan)
+        self._why = np.zeros(n, dtype=np.int64)
+        self._seg_scratch = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64),
+                             np.zeros(n, np.bool_))
+        self._scene = self.los.tables()
+        self._comms_pos = np.zeros((n, 3))  # the radio nodes' positions (rows: vehicles)
+        self._comms_nodes: dict[bytes, tuple[list[str], set[str]]] = {}
+        self._finished_on: tuple[bytes, bytes, bool] | None = None
+        self._euler_scratch = np.zeros((n, 3))
+        self._planners = [p for p in self.agents if p.has("plan")]
+        self._agent_by_id: dict[str, Agent] = {}
+        self._heard_cache: dict[int, tuple[Known, int, tuple]] = {}
+        self._target_row: dict[str, int] = {}
+        for j, tid in enumerate(self.targets.ids):  # the first of an id, as ids.index finds
+            self._target_row.setdefault(tid, j)
+        for a in self.agents:  # the first of an id, as a scan of the team would find
+            self._agent_by_id.setdefault(a.id, a)
+        self._planner_rows = np.array([self.beliefs.row[p.id] for p in self._planners],
+                                      dtype=np.int64)
+        self._target_type_cache: dict[int, bool] = {}
+        self._home = self._recovery_point()
+
     def _end(self, a: Agent, phase: int, name: str, **extra: Any) -> None:
         self.phase[a.row] = phase
         # Frozen where it ended: inactive rows are neither integrated nor steered. The row keeps
@@ -438,11 +558,18 @@ class MissionLoop:
 
     def _comms_update(self) -> None:
         c = self.comms
-        for a in self.agents:
-            c.positions[a.id] = self.sim.y[a.row, :3].copy()
-        c.relays = [a.id for a in self.agents if a.has("relay") and self.phase[a.row] == FLYING]
-        # A stowed vehicle talks to its carrier by wire: it has no radio node of its own.
-        c.alive = {"ground"} | {a.id for a in self.agents if self.phase[a.row] == FLYING}
+        # The nodes' positions are rows of one array, copied from the state once a step.
+        np.copyto(self._comms_pos, self.sim.y[:, :3])  # c.positions holds its row views
+        key = self.phase.tobytes()
+        nodes = self._comms_nodes.get(key)
+        if nodes is None:
+            relays = [a.id for a in self.agents if a.has("relay") and self.phase[a.row] == FLYING]
+            # A stowed vehicle talks to its carrier by wire: it has no radio node of its own.
+            alive = {"ground"} | {a.id for a in self.agents if self.phase[a.row] == FLYING}
+            nodes = self._comms_nodes[key] = (relays, alive)
+        # copies: the loop edits the live set as vehicles end or launch within a step
+        c.relays = list(nodes[0])
+        c.alive = set(nodes[1])
         c.moved()
         if self.t + 1e-9 >= self.next_link_s:
             self.next_link_s = self.t + 1.0
@@ -455,8 +582,13 @@ class MissionLoop:
                 self.link_up[a.id] = up
 
     # --- messages -------------------------------------------------------------------------
+    def _target_of(self, tid: str) -> int:
+        """Index of target id ``tid`` (``targets.ids.index``, from a table)."""
+        j = self._target_row.get(tid)
+        return self.targets.ids.index(tid) if j is None else j
+
     def _agent(self, vid: str) -> Agent | None:
-        return next((a for a in self.agents if a.id == vid), None)
+        return self._agent_by_id.get(vid)
 
     def _adopt(self, who: str, j: int, epoch: int, state: int, est=None) -> bool:
         changed = self.beliefs.adopt(who, j, epoch, state)
@@ -468,7 +600,7 @@ class MissionLoop:
         p = msg.payload
         dst = msg.dst
         if msg.type in ("designation", "target_status"):
-            j = self.targets.ids.index(p["target"])
+            j = self._target_of(p["target"])
             changed = self._adopt(dst, j, p["epoch"], self.machine.index(p["state"]),
                                   p.get("estimate"))
             if "reported_type" in p and dst != "ground":
@@ -476,7 +608,7 @@ class MissionLoop:
             if dst == "ground" and changed:
                 self._operator_learns(j, p)
         elif msg.type == "identification":
-            j = self.targets.ids.index(p["target"])
+            j = self._target_of(p["target"])
             self.send(dst, msg.src, "ack", {"target": p["target"]})
             changed = self._adopt(dst, j, p["epoch"], self.machine.index(p["state"]))
             if changed:
@@ -484,9 +616,9 @@ class MissionLoop:
         elif msg.type == "ack":
             a = self._agent(dst)
             if a is not None:
-                a.pending_reports.pop(self.targets.ids.index(p["target"]), None)
+                a.pending_reports.pop(self._target_of(p["target"]), None)
         elif msg.type == "atr_look" and dst != "ground":
-            j = self.targets.ids.index(p["target"])
+            j = self._target_of(p["target"])
             # Reports are cumulative (every look of that vehicle on that target so far), so a
             # lost report is made good by the next one.
             store = self.look_store[dst].setdefault(j, {})
@@ -499,7 +631,7 @@ class MissionLoop:
             a = self._agent(dst)
             src = self._agent(msg.src)
             if a is not None and src is not None:
-                tgt = -1 if p["task"] is None else self.targets.ids.index(p["task"])
+                tgt = -1 if p["task"] is None else self._target_of(p["task"])
                 a.known[src.row] = (np.asarray(p["pos"]), p["course_deg"], tgt, p.get("kind"))
                 # Redundant central planning can give two vehicles the same task; the one
                 # with the later claim (ETA, then id) yields.
@@ -514,7 +646,7 @@ class MissionLoop:
             a = self._agent(dst)
             if (a is not None and a.task is None and self.phase[a.row] == FLYING
                     and not a.returning):
-                j = self.targets.ids.index(p["target"])
+                j = self._target_of(p["target"])
                 if p.get("estimate") is not None:
                     self._adopt(a.id, j, p["epoch"], self.machine.index(p["state"]),
                                 p["estimate"])
@@ -546,12 +678,61 @@ class MissionLoop:
         self.send(a, "all", "target_status", payload)
 
     # --- sensing --------------------------------------------------------------------------
+    def _build_sensing(self) -> None:
+        """The sensing memory, and the compiled step when the team qualifies (trapezoid
+        sensors with the data their rules use, and targets to see)."""
+        n, nt = len(self.agents), len(self.targets)
+        self._sense_state = SenseState(n, nt)
+        # the log reads these every step; both sensing paths rewrite them in place
+        self.footprints = self._sense_state.footprints
+        self.sensor_on = self._sense_state.sensor_on
+        groups = self._sensor_groups()
+        self._sense_order = [a.row for _s, members, _r in groups for a in members]
+        self._sensing: MissionSensing | None = None
+        sensors = [a.sensor for a in self.agents]
+        own_rows = all(self.beliefs.row[a.id] == a.row for a in self.agents)  # see _sense
+        if nt and own_rows and TeamSensing.supports(sensors, self.roads, self.los):
+            group_of = np.zeros(n, dtype=np.int64)
+            for g, (_s, _members, rows) in enumerate(groups):
+                group_of[rows] = g
+            team = TeamSensing(sensors, self.txy, self.targets.length_m, self.targets.width_m,
+                               roads=self.roads, los=self.los, target_road=self.target_road,
+                               groups=group_of)
+            self._sensing = MissionSensing(team, np.array([a.searcher for a in self.agents]),
+                                           np.array([a.looker for a in self.agents]),
+                                           self._sense_state)
+
     def _sense(self) -> None:
+        """Footprints and visibility (one compiled call), then the designations and looks."""
+        if self._sensing is None:
+            self._sense_groups()
+            return
+        # (the beliefs' first rows are the vehicles', in row order)
+        todo = self._sensing.step(self.sim.y, self.phase == FLYING, self.beliefs.state)
+        if todo < 0:  # a batch for the Embree backend: this step takes the numpy path
+            self._sense_groups()
+            return
+        if todo == 0:
+            return
+        st = self._sense_state
+        for row in self._sense_order:  # the numpy path's order: by sensor group, team order
+            a = self.agents[row]
+            if a.searcher and st.detect[row].any():
+                self._detect(a, np.flatnonzero(st.detect[row]))
+            if a.looker and st.taken[row].any():
+                for j in np.flatnonzero(st.taken[row]):
+                    self._look(a, int(j), bool(st.taken_ident[row, j]),
+                               float(st.look_heading_deg[row]))
+
+    def _sense_groups(self) -> None:
+        """The numpy path: :func:`visibility` and :func:`resolution_grades` per sensor group
+        (any footprint type; the reference the compiled step reproduces)."""
+        st = self._sense_state
         y = self.sim.y
         q, att = attitudes(y)
         heading = att[:, 2]
-        self.footprints = np.full((len(self.agents), 4, 2), np.nan)
-        self.sensor_on = np.zeros(len(self.agents), bool)
+        self.footprints[:] = np.nan
+        self.sensor_on[:] = False
         nt = len(self.targets)
         if nt == 0:
             return
@@ -577,20 +758,20 @@ class MissionLoop:
             else:  # nothing in view: the grades are never read
                 can_detect = can_ident = np.zeros_like(vis.visible)
             for k, a in enumerate(group):
-                # (rows of this step's fresh arrays: kept as they are, never written to)
                 seen = vis.visible[k]
                 if any_seen and a.searcher:
                     self._detect(a, np.flatnonzero(seen & can_detect[k]))
                 if a.looker:
-                    prev = self.prev_vis.get(a.id)
-                    if prev is not None and prev.any():
-                        taken = atr.look_taken(prev, seen)
+                    r = a.row
+                    if st.has_prev[r] and st.prev_visible[r].any():
+                        taken = atr.look_taken(st.prev_visible[r], seen)
                         for j in np.flatnonzero(taken):
-                            self._look(a, int(j), bool(self.prev_ident[a.id][j]),
-                                       float(self.prev_heading[a.row]))
-                    self.prev_vis[a.id] = seen
-                    self.prev_ident[a.id] = can_ident[k]
-        self.prev_heading = heading
+                            self._look(a, int(j), bool(st.prev_ident[r, j]),
+                                       float(st.prev_heading_deg[r]))
+                    st.prev_visible[r] = seen
+                    st.prev_ident[r] = can_ident[k]
+                    st.has_prev[r] = True
+        st.prev_heading_deg[:] = heading
 
     def _detect(self, a: Agent, seen: np.ndarray) -> None:
         st = self.beliefs.of(a.id)
@@ -833,7 +1014,12 @@ class MissionLoop:
                 self._free(a)
                 continue
             if task.kind == "attack":
-                d = float(np.hypot(*(self.sim.y[a.row, :2] - self._target_estimate(a, j))))
+                est = self._target_estimate(a, j)
+                # far off for certain: skip the exact distance (the test would fail with it)
+                if self._bounded_distance_m(a.row, est) * (1.0 - 2e-9) > \
+                        self.m.attack.hit_radius_m:
+                    continue
+                d = float(np.hypot(*(self.sim.y[a.row, :2] - est)))
                 if d <= self.m.attack.hit_radius_m:
                     self._attack(a, j)
                 continue
@@ -857,18 +1043,32 @@ class MissionLoop:
         return np.asarray(rc.point_m if rc.point_m is not None
                           else self.m.comms.ground_station_enu_m[:2], float)
 
+    def _bounded_distance_m(self, row: int, xy_m: np.ndarray) -> float:
+        """An upper bound of ``hypot(vehicle xy - xy_m)`` (m), cheaply: the distance by
+        ``sqrt`` is within a few ulp of ``np.hypot``, far inside the 1e-9 margin, so a test
+        that fails with the bound fails with the exact distance (rounding is monotone)."""
+        y = self.sim.y
+        dx = float(y[row, 0]) - float(xy_m[0])
+        dy = float(y[row, 1]) - float(xy_m[1])
+        return math.sqrt(dx * dx + dy * dy) * (1.0 + 1e-9)
+
     def _maybe_recover(self, a: Agent) -> None:
         """Recovery if convenient: a free carried vehicle whose battery holds little more than
         the flight to the recovery point flies there, and lands when it is overhead."""
         rc = self.m.recovery
         if not (rc.enabled and a.spec.carried):
             return
+        home = self._home
+        if not a.returning:
+            left_s = a.spec.endurance_s - (self.t - a.t_launch_s)
+            if left_s > self._bounded_distance_m(a.row, home) / a.spec.speed_m_s + rc.reserve_s:
+                return  # plenty of battery (the exact test below would say so too)
         xy = self.sim.y[a.row, :2]
-        home = self._recovery_point()
         d = float(np.hypot(*(xy - home)))
         if a.returning:
             if d <= rc.radius_m:
                 a.t_landed_s = self.t
+                self._t_landed[a.row] = self.t
                 self._end(a, LANDED, "recovered")
             return
         left_s = a.spec.endurance_s - (self.t - a.t_launch_s)
@@ -925,7 +1125,7 @@ class MissionLoop:
     def _status_payload(self, a: Agent) -> dict[str, Any]:
         y = self.sim.y[a.row]
         t = a.task
-        return {"pos": [round(float(v), 3) for v in y[:3]],
+        return {"pos": [round(v, 3) for v in y[:3].tolist()],
                 "course_deg": round(float(np.degrees(np.arctan2(y[3], y[4]))), 3),
                 "task": None if t is None else self.targets.ids[t.target],
                 "kind": ("recover" if a.returning else None) if t is None else t.kind,
@@ -947,11 +1147,24 @@ class MissionLoop:
         """What the planners' decisions depend on, for event-driven re-planning: their
         beliefs about the targets, every vehicle's phase and whether it has a task, and what
         each planner last heard of the others' tasks."""
-        rows = [self.beliefs.row[p.id] for p in self.agents if p.has("plan")]
+        rows = self._planner_rows
         return (self.beliefs.state[rows].tobytes(), self.beliefs.epoch[rows].tobytes(),
-                self.phase.tobytes(), tuple(a.task is None for a in self.agents),
-                tuple((p.id, r, k[2], k[3]) for p in self.agents if p.has("plan")
-                      for r, k in sorted(p.known.items())))
+                self.phase.tobytes(), tuple([a.task is None for a in self.agents]),
+                tuple([x for p in self._planners for x in self._heard_of(p)]))
+
+    def _heard_of(self, p: Agent) -> tuple:
+        """``(planner id, row, task target, task kind)`` of what ``p`` knows, by row (kept
+        while ``p.known`` is unchanged)."""
+        known = p.known
+        version = getattr(known, "version", None)
+        cached = self._heard_cache.get(p.row)
+        if version is not None and cached is not None and cached[0] is known \
+                and cached[1] == version:
+            return cached[2]
+        out = tuple([(p.id, r, k[2], k[3]) for r, k in sorted(known.items())])
+        if version is not None:
+            self._heard_cache[p.row] = (known, version, out)
+        return out
 
     def _plan(self) -> None:
         for p in self.agents:
@@ -1084,6 +1297,7 @@ class MissionLoop:
         self.sim.integ[v.row] = 0.0  # fresh autopilot integrators
         self.phase[v.row] = FLYING
         v.t_launch_s = self.t
+        self._t_launch[v.row] = self.t
         self.prev_pos[v.row] = y[:3]
         self.comms.alive.add(v.id)
         self.comms.moved()
@@ -1092,21 +1306,16 @@ class MissionLoop:
 
     # --- logging --------------------------------------------------------------------------
     def record(self) -> None:
-        y = self.sim.y.copy()  # the simulation integrates in place: log copies, not views
-        _q, att = attitudes(y)
+        """Log this step's row (one compiled call into the log's buffers)."""
         airspeed = self.sim.air()[:, AIR_VT]
-        batt = np.array([1.0 if self.phase[a.row] == STOWED else
-                         max(0.0, 1.0 - ((self.t if a.t_landed_s is None else a.t_landed_s)
-                                         - a.t_launch_s) / a.spec.endurance_s)
-                         for a in self.agents])
-        fp, on = self.footprints, self.sensor_on
-        self.log.append(
-            self.t, x_m=y[:, 0], y_m=y[:, 1], z_m=y[:, 2], roll_deg=att[:, 0],
-            pitch_deg=att[:, 1], heading_deg=att[:, 2],
-            airspeed_mps=np.where(self.phase == FLYING, airspeed, 0.0), battery_frac=batt,
-            phase=self.phase.astype(np.int8), sensor_on=on.astype(np.uint8), footprint_xy_m=fp,
-            target_state=self.beliefs.of("ground").astype(np.int8),
-            target_atr=self.atr_best.copy())
+        k = self.log.next_row(self.t)
+        b = self.log.buffers
+        record_row(k, self.t, self.sim.y, airspeed, self.phase, FLYING, STOWED, self._t_launch,
+                   self._t_landed, self._endurance, self.footprints, self.sensor_on,
+                   self.beliefs.of("ground"), self.atr_best, self._euler_scratch, b["x_m"],
+                   b["y_m"], b["z_m"], b["roll_deg"], b["pitch_deg"], b["heading_deg"],
+                   b["airspeed_mps"], b["battery_frac"], b["phase"], b["sensor_on"],
+                   b["footprint_xy_m"], b["target_state"], b["target_atr"])
 
     def summary(self) -> dict[str, Any]:
         nt = len(self.targets)

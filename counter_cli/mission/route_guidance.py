@@ -26,21 +26,26 @@ G_PATH, G_CHI_INF, G_RADIUS, G_ORBIT = range(4)
 
 
 @numba.njit(cache=True)
-def _follow(pos, vel, wp, wp_start, leg, cyclic, done, flying, gains, alt, course, rate):
-    for i in range(pos.shape[0]):
+def _follow(y, wp, wp_start, leg, cyclic, done, flying, gains, alt, course, rate):
+    """Commands of the flying rows of states ``y (n, 13)`` (position and velocity read);
+    ``leg``, ``cyclic``, ``done`` (n,) int (0/1 flags); advances ``leg`` and ``done`` in
+    place. Returns how many rows' leg or done changed."""
+    changed = 0
+    for i in range(y.shape[0]):
         if not flying[i]:
             continue
         a, b = wp_start[i], wp_start[i + 1]
         k = b - a
-        px, py = pos[i, 0], pos[i, 1]
+        px, py = y[i, 0], y[i, 1]
         if k < 2 or done[i]:
             # orbit about the last point, clockwise (direction +1)
             r = gains[i, G_RADIUS]
             course[i] = loiter_course_one(px, py, wp[b - 1, 0], wp[b - 1, 1], r,
                                           gains[i, G_ORBIT], 1.0)
-            rate[i] = math.hypot(vel[i, 0], vel[i, 1]) / r
+            rate[i] = math.hypot(y[i, 3], y[i, 4]) / r
             alt[i] = wp[b - 1, 2]
             continue
+        leg0 = leg[i]
         for _ in range(k):
             s = a + (leg[i] - 1) % k
             e = a + leg[i] % k
@@ -55,9 +60,11 @@ def _follow(pos, vel, wp, wp_start, leg, cyclic, done, flying, gains, alt, cours
             elif leg[i] + 1 < k:
                 leg[i] += 1
             else:
-                done[i] = True
+                done[i] = 1
                 alt[i] = wp[b - 1, 2]  # the orbit about the last point starts next step
                 break
+        changed += leg[i] != leg0 or done[i] != 0
+    return changed
 
 
 class TeamGuidance:
@@ -76,6 +83,8 @@ class TeamGuidance:
         self._key: tuple[int, ...] | None = None
         self._wp = np.zeros((0, 3))
         self._start = np.zeros(len(self.gains) + 1, dtype=np.int64)
+        self._vals: list[tuple] | None = None  # (leg, cyclic, done) per row after the last call
+        self._legs = np.zeros((len(self.gains), 3), dtype=np.int64)
 
     def commands(self, routes: list, y: np.ndarray, flying: np.ndarray, alt: np.ndarray,
                  course: np.ndarray, rate: np.ndarray) -> None:
@@ -89,13 +98,20 @@ class TeamGuidance:
             self._start = np.concatenate([[0], np.cumsum([len(w) for w in wps])]).astype(
                 np.int64)
             self._key = key
-        leg = np.array([0 if r is None else r.leg for r in routes], dtype=np.int64)
-        cyclic = np.array([r is not None and r.cyclic for r in routes])
-        done = np.array([r is not None and r.done for r in routes])
-        _follow(np.ascontiguousarray(y[:, :3]), np.ascontiguousarray(y[:, 3:6]), self._wp,
-                self._start, leg, cyclic, done, np.ascontiguousarray(flying, dtype=np.bool_),
-                self.gains, alt, course, rate)
-        for r, lg, dn in zip(routes, leg, done, strict=True):
-            if r is not None:
-                r.leg = int(lg)
-                r.done = bool(dn)
+        # leg, cyclic, done as the routes hold them now; the array is rebuilt only when
+        # they differ from what the last call left (usually they do not)
+        vals = [(0, False, False) if r is None else (r.leg, r.cyclic, r.done) for r in routes]
+        if vals != self._vals:
+            self._legs = np.array(vals, dtype=np.int64).reshape(-1, 3)
+        legs = self._legs
+        leg, cyclic, done = legs[:, 0], legs[:, 1], legs[:, 2]
+        if _follow(np.ascontiguousarray(y, dtype=np.float64), self._wp, self._start, leg,
+                   cyclic, done, np.ascontiguousarray(flying, dtype=np.bool_), self.gains, alt,
+                   course, rate):
+            for r, lg, dn in zip(routes, leg.tolist(), done.tolist(), strict=True):
+                if r is not None:
+                    r.leg = lg
+                    r.done = bool(dn)
+            vals = [(0, False, False) if r is None else (r.leg, r.cyclic, r.done)
+                    for r in routes]
+        self._vals = vals

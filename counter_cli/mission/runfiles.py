@@ -75,12 +75,22 @@ _VEHICLE_VARS = {
 }
 
 
+# dtypes of the rows the mission loop writes (:meth:`TrajectoryLog.next_row`)
+_ROW_DTYPES = {name: "f8" for name in _VEHICLE_VARS} | {
+    "phase": "i1", "sensor_on": "u1", "footprint_xy_m": "f8", "target_state": "i1",
+    "target_atr": "f8"}
+
+
 @dataclass
 class TrajectoryLog:
     """Accumulates one row per major step; written once at the end of the run.
 
-    Call :meth:`append` with arrays shaped (n_vehicles,) per vehicle variable,
-    ``footprint_xy_m`` (n_vehicles, 4, 2) and target ``target_state`` / ``target_atr`` (m,).
+    Rows come in one of two ways (not mixed in one log):
+
+    * :meth:`append` with arrays shaped (n_vehicles,) per vehicle variable,
+      ``footprint_xy_m`` (n_vehicles, 4, 2) and target ``target_state`` / ``target_atr`` (m,);
+    * :meth:`next_row`, which hands out the next row of preallocated buffers for the caller
+      to fill in place (the mission loop's per-step path: no per-row arrays).
     """
 
     vehicle_ids: Sequence[str]
@@ -91,8 +101,12 @@ class TrajectoryLog:
     target_states: Sequence[str]
     _rows: dict[str, list[np.ndarray]] = field(default_factory=dict)
     _time_s: list[float] = field(default_factory=list)
+    _buffers: dict[str, np.ndarray] | None = None
+    _n_buffered: int = 0
 
     def append(self, t_s: float, **values: np.ndarray) -> None:
+        if self._buffers is not None:
+            raise ValueError("this log is filled through next_row")
         needed = set(_VEHICLE_VARS) | {"footprint_xy_m", "target_state", "target_atr"}
         missing = needed - set(values)
         if missing:
@@ -102,11 +116,45 @@ class TrajectoryLog:
             # A copy: callers pass views of state they go on updating in place.
             self._rows.setdefault(key, []).append(np.array(values[key], copy=True))
 
+    def next_row(self, t_s: float) -> int:
+        """Start the row of time ``t_s`` and return its index k in :attr:`buffers`, whose
+        row k the caller fills (every variable; the buffers grow by doubling, so fetch
+        :attr:`buffers` again after a call that may have grown them)."""
+        if self._rows:
+            raise ValueError("this log is filled through append")
+        k = self._n_buffered
+        if self._buffers is None or k == len(self._buffers["time"]):
+            self._grow(max(64, 2 * k))
+        self._buffers["time"][k] = float(t_s)
+        self._n_buffered = k + 1
+        return k
+
+    @property
+    def buffers(self) -> dict[str, np.ndarray]:
+        """The preallocated ``(capacity, ...)`` buffers of :meth:`next_row` (and ``time``)."""
+        if self._buffers is None:
+            raise ValueError("no row yet: call next_row first")
+        return self._buffers
+
+    def _grow(self, capacity: int) -> None:
+        nv, nm = len(self.vehicle_ids), len(self.target_ids)
+        shapes = {name: (nv,) for name in _VEHICLE_VARS} | {
+            "footprint_xy_m": (nv, 4, 2), "target_state": (nm,), "target_atr": (nm,)}
+        new = {name: np.zeros((capacity, *shape), dtype=_ROW_DTYPES[name])
+               for name, shape in shapes.items()}
+        new["time"] = np.zeros(capacity)
+        if self._buffers is not None:
+            for name, old in self._buffers.items():
+                new[name][: len(old)] = old
+        self._buffers = new
+
     def __len__(self) -> int:
-        return len(self._time_s)
+        return self._n_buffered if self._buffers is not None else len(self._time_s)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Stacked (time, ...) arrays of everything appended."""
+        if self._buffers is not None:
+            return {k: v[: self._n_buffered].copy() for k, v in self._buffers.items()}
         out = {k: np.stack(v) for k, v in self._rows.items()}
         out["time"] = np.asarray(self._time_s)
         return out

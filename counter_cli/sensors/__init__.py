@@ -9,6 +9,7 @@
 * :mod:`~counter_cli.sensors.inside` the compiled point-in-footprint kernels;
 * :mod:`~counter_cli.sensors.visibility` footprint + road rule + line of sight;
 * :mod:`~counter_cli.sensors.los` line of sight through building meshes;
+* :mod:`~counter_cli.sensors.team` a whole team's sensing in one compiled call (the mission);
 * :mod:`~counter_cli.sensors.atr` MultiUAV2's ATR template and decision rules;
 * :mod:`~counter_cli.sensors.resolution` cycles on target, Johnson thresholds.
 

@@ -29,6 +29,8 @@ import numpy as np
 
 from counter_cli.city.model import Building, City
 
+NO_EMBREE = np.iinfo(np.int64).max  # LineOfSight.tables' embree_min without an Embree scene
+
 
 def embree_available() -> bool:
     """Whether trimesh's Embree ray intersector works here (``embreex`` installed)."""
@@ -96,9 +98,38 @@ def _hits_building(ox, oy, oz, dx, dy, dz, t_lo, t_hi, tri, box, start, b):
 
 
 @numba.njit(cache=True)
+def _row_span(ox, oy, dx, dy, x0, y0, cell, j, i0, i1, margin):
+    """Columns ``(ia, ib)`` of grid row j that the segment ``o + t d`` (t in [0, 1]) comes
+    within ``margin`` of, clamped to ``[i0, i1]`` (ia > ib: none). Conservative: the margin
+    covers the rounding of these few operations and of the grid's own cell arithmetic."""
+    lo_y = y0 + j * cell - margin
+    hi_y = y0 + (j + 1) * cell + margin
+    if dy != 0.0:
+        ta = (lo_y - oy) / dy
+        tb = (hi_y - oy) / dy
+        if ta > tb:
+            ta, tb = tb, ta
+        ta = max(ta, 0.0)
+        tb = min(tb, 1.0)
+        if ta > tb:
+            return 1, 0
+        xa = ox + ta * dx
+        xb = ox + tb * dx
+    else:  # along the row: the whole segment (its row is the only one visited)
+        xa = ox
+        xb = ox + dx
+    ia = max(int(np.floor((min(xa, xb) - margin - x0) / cell)), i0)
+    ib = min(int(np.floor((max(xa, xb) + margin - x0) / cell)), i1)
+    return ia, ib
+
+
+@numba.njit(cache=True)
 def _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, tol, out):
-    # grid = (x0, y0, cell, nx, ny): buildings listed under every cell their box covers; a
-    # segment visits the cells of its own x-y bounding box, each building once (stamp).
+    # grid = (x0, y0, cell, nx, ny): buildings listed under every cell their box covers. A
+    # segment visits the cells it passes through (grown by a margin, row by row), each
+    # building once (stamp): every building whose box it meets is listed in one of them, so
+    # the answer is that of testing every building in the segment's bounding box, found in
+    # far fewer cells for long diagonal segments (radio links across the city).
     x0, y0, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
     stamp = np.full(box.shape[0], -1, np.int64)
@@ -115,9 +146,13 @@ def _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, t
         i1 = min(int(np.floor((max(ox, ox + dx) - x0) / cell)), nx - 1)
         j0 = max(int(np.floor((min(oy, oy + dy) - y0) / cell)), 0)
         j1 = min(int(np.floor((max(oy, oy + dy) - y0) / cell)), ny - 1)
+        # far above any rounding here (1e-16 relative), far below any building (metres)
+        margin = 1e-6 + 1e-9 * (abs(ox) + abs(oy) + abs(dx) + abs(dy) + abs(x0) + abs(y0)
+                                + cell)
         blocked = False
         for j in range(j0, j1 + 1):
-            for i in range(i0, i1 + 1):
+            ia, ib = _row_span(ox, oy, dx, dy, x0, y0, cell, j, i0, i1, margin)
+            for i in range(ia, ib + 1):
                 c = j * nx + i
                 for s in range(cell_start[c], cell_start[c + 1]):
                     b = cell_items[s]
@@ -157,6 +192,22 @@ def _above_roofs(org, end, grid, cell_top, out):
             if not clear:
                 break
         out[r] = clear
+
+
+@numba.njit(cache=True)
+def _one_visible(a, b, tri, box, start, grid, cell_start, cell_items, cell_top, tol):
+    """One segment ``a -> b`` ((3,) each): the roof shortcut, then the segment test."""
+    org = np.empty((1, 3))
+    end = np.empty((1, 3))
+    for c in range(3):
+        org[0, c] = a[c]
+        end[0, c] = b[c]
+    out = np.empty(1, np.bool_)
+    _above_roofs(org, end, grid, cell_top, out)
+    if out[0]:
+        return True
+    _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, tol, out)
+    return not out[0]
 
 
 def _cell_tops(box: np.ndarray, grid: np.ndarray, cell_start: np.ndarray,
@@ -257,6 +308,37 @@ class LineOfSight:
                 indices=np.arange(len(verts), dtype=np.int32).reshape(-1, 3),
             )
             self._embree = scene
+
+    def tables(self) -> tuple:
+        """The scene for compiled callers of :func:`_above_roofs` and
+        :func:`_segments_blocked`: ``(has_scene, triangles (t, 3, 3), boxes (b, 6), building
+        triangle starts (b + 1,), grid (5,), cell starts, cell items, cell tops, tol_m,
+        embree_min)``; ``embree_min`` is the batch (past the roof shortcut) from which
+        :meth:`visible_segments` would ask Embree instead (``NO_EMBREE``: never). Placeholders
+        when there are no triangles (``has_scene`` False)."""
+        if not self.n_triangles:
+            z_i = np.zeros(1, np.int64)
+            return (False, np.zeros((1, 3, 3)), np.zeros((1, 6)), z_i,
+                    np.array([0.0, 0.0, 1.0, 1.0, 1.0]), z_i, z_i, np.zeros(1), self.tol_m,
+                    NO_EMBREE)
+        grid, cell_start, cell_items = self._grid
+        embree_min = self.small_batch if self._embree is not None else NO_EMBREE
+        return (True, self._tri, self._box, self._start, grid, cell_start, cell_items,
+                self._cell_top, self.tol_m, int(embree_min))
+
+    def segment_visible(self, origin_enu_m: np.ndarray, target_enu_m: np.ndarray) -> bool:
+        """``visible_segments`` of one segment, (3,) -> (3,) (radio links: one compiled call
+        instead of the batch path's array handling)."""
+        if self.n_triangles == 0:
+            return True
+        if self._embree is not None and self.small_batch <= 1:  # the batch path asks Embree
+            return bool(self.visible_segments(np.reshape(origin_enu_m, (1, 3)),
+                                              np.reshape(target_enu_m, (1, 3)))[0])
+        grid, cell_start, cell_items = self._grid
+        return bool(_one_visible(np.asarray(origin_enu_m, dtype=np.float64),
+                                 np.asarray(target_enu_m, dtype=np.float64), self._tri,
+                                 self._box, self._start, grid, cell_start, cell_items,
+                                 self._cell_top, self.tol_m))
 
     def visible_segments(self, origin_enu_m: np.ndarray, target_enu_m: np.ndarray) -> np.ndarray:
         """(p, 3) origins and (p, 3) end points -> (p,) bool: no building between them."""
