@@ -112,7 +112,7 @@ class Simulation:
     def air(self) -> np.ndarray:
         """Air data ``(n, 16)`` of the current state (``AIR_*`` layout)."""
         air = np.empty((self.fleet.n, rb.NAIR))
-        rb.air_data_many(self.y, self.earth.params(), rb.wind_params(),
+        rb.air_data_many(self.y, self._earth_p, self._fleet_args()[-1],
                          self.wind(self.t, self.y[:, :3]), air)  # fmt: skip
         return air
 
