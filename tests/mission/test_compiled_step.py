@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from counter_cli.mission.stage import prepare
+from tests.mission_world import build_world
 
 ROOT = Path(__file__).resolve().parents[2]
 TARGETS = [
@@ -21,16 +22,7 @@ TARGETS = [
 
 @pytest.fixture(scope="module")
 def world(tmp_path_factory) -> Path:
-    from counter_cli.city.stage import import_city
-    from counter_cli.roads.stage import group_roads
-    from counter_cli.targets.stage import place_targets
-
-    d = tmp_path_factory.mktemp("world")
-    import_city(source=ROOT / "assets/city/city.obj", output=d / "city.glb", units="m", up="z")
-    group_roads(city=d / "city.glb", output=d / "roads.geojson",
-                rules=ROOT / "pipelines/demo_roads.toml")
-    place_targets(city=d / "city.glb", roads=d / "roads.geojson", output=d / "targets.geojson",
-                  seed=0, placements=TARGETS)
+    d = build_world(tmp_path_factory.mktemp("world"), TARGETS)
     text = (ROOT / "assets/missions/counter.toml").read_text()
     text = text.replace('"../', f'"{ROOT}/assets/')
     text = re.sub(r'\npattern = "\w+"', '\npattern = "serpentine"\narea_m = [250.0, -700.0, '

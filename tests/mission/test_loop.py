@@ -12,6 +12,7 @@ import pytest
 
 from counter_cli.mission import runfiles as rf
 from counter_cli.mission.stage import run_mission
+from tests.mission_world import build_world
 
 ROOT = Path(__file__).resolve().parents[2]
 FILES = (rf.TRAJECTORIES, rf.EVENTS, rf.MESSAGES, rf.SUMMARY)
@@ -22,17 +23,7 @@ TARGET = {"mode": "explicit", "x": 508.7, "y": -233.2, "heading_deg": 114.3,
 
 @pytest.fixture(scope="module")
 def world(tmp_path_factory) -> Path:
-    from counter_cli.city.stage import import_city
-    from counter_cli.roads.stage import group_roads
-    from counter_cli.targets.stage import place_targets
-
-    d = tmp_path_factory.mktemp("world")
-    import_city(source=ROOT / "assets/city/city.obj", output=d / "city.glb", units="m", up="z")
-    group_roads(city=d / "city.glb", output=d / "roads.geojson",
-                rules=ROOT / "pipelines/demo_roads.toml")
-    place_targets(city=d / "city.glb", roads=d / "roads.geojson", output=d / "targets.geojson",
-                  seed=0, placements=[TARGET])
-    return d
+    return build_world(tmp_path_factory.mktemp("world"), [TARGET])
 
 
 def mission(tmp: Path, mavs: int = 1, **edits: str) -> Path:
