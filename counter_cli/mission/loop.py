@@ -651,6 +651,7 @@ class MissionLoop:
                 if p.get("estimate") is not None:
                     self._adopt(a.id, j, p["epoch"], self.machine.index(p["state"]),
                                 p["estimate"])
+                self._learn_looks(a, j, p.get("looks", []))
                 self._start_task(a, Task(j, p["kind"]))
 
     def _operator_learns(self, j: int, p: dict) -> None:
@@ -1285,18 +1286,31 @@ class MissionLoop:
                     if q is not v and q.has("plan") and self.phase[q.row] == FLYING:
                         self.send(v, q.id, "status", self._status_payload(v))
             return
+        # The looks the planner holds on the target go with the task, so that the vehicle plans
+        # its passes from the headings already seen, not only from its own looks.
+        known_looks = [[by, k, round(val, 9), round(h, 6)] for (by, k), (val, h)
+                       in sorted(self.look_store[p.id].get(j, {}).items()) if by != v.id]
         if self.phase[v.row] == STOWED:
             self._release(v, p)
             self.estimate[v.id][j] = self._full_estimate(p, j)
             self.beliefs.adopt(v.id, j, int(self.beliefs.epoch[r, j]),
                                int(self.beliefs.state[r, j]))
+            self._learn_looks(v, j, known_looks)  # on board: no radio
             self._start_task(v, Task(j, kind))
             return
         est = self._full_estimate(p, j)
         self.send(p, v.id, "task", {"target": self.targets.ids[j], "kind": kind,
                                     "epoch": int(self.beliefs.epoch[r, j]),
                                     "state": self.machine.states[self.beliefs.state[r, j]],
-                                    "estimate": [round(float(x), 3) for x in est]})
+                                    "estimate": [round(float(x), 3) for x in est],
+                                    "looks": known_looks})
+
+    def _learn_looks(self, a: Agent, j: int, looks: list) -> None:
+        """Others' looks ``[[by, k, value, heading_deg], ...]`` on target j, into ``a``'s
+        store (what :meth:`_plan_pass` reads besides ``a``'s own looks)."""
+        store = self.look_store[a.id].setdefault(j, {})
+        for by, k, val, h in looks:
+            store[(str(by), int(k))] = (float(val), float(h))
 
     def _release(self, v: Agent, carrier: Agent) -> None:
         y = self.sim.y[carrier.row].copy()

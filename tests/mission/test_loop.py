@@ -369,3 +369,31 @@ def test_a_pass_that_gave_no_look_is_not_simply_flown_again(world, tmp_path):
     assert loop._plan_pass(mav)  # neither gave one: a fruitless heading again, not a failure
     assert mav.task.fruitless == [first, second]
     assert mav.task.heading_deg in (first, second)
+
+
+def test_an_assigned_mav_plans_from_the_looks_its_planner_holds(world, tmp_path):
+    """The planner's looks on a target go with the task: a MAV sent to a target already seen
+    from one heading flies its pass from another."""
+    from counter_cli.frames import angle_diff_deg
+    from counter_cli.mission.stage import prepare
+    from counter_cli.targets.stage import place_targets
+
+    lot = tmp_path / "lot.geojson"
+    place_targets(city=world / "city.glb", roads=world / "roads.geojson", output=lot, seed=0,
+                  placements=[{"mode": "explicit", "x": 13.85, "y": -418.2,
+                               "heading_deg": 96.7, "type": "truck"}])
+
+    def planned(seen_from: float | None) -> tuple[float, dict]:
+        loop = prepare(mission(tmp_path, mavs=2), world / "city.glb", world / "roads.geojson",
+                       None, lot, 1, 10.0)
+        suav, mav = loop.agents[0], loop.agents[1]
+        if seen_from is not None:  # MAV-2 looked from there and reported it to the SUAV
+            loop.look_store[suav.id][0] = {("MAV-2", 0): (0.79, seen_from)}
+        loop._assign(suav, mav, 0, "identify", 30.0)
+        return mav.task.heading_deg, loop.look_store[mav.id].get(0, {})
+
+    alone, store = planned(None)
+    assert store == {}
+    second, store = planned(alone)
+    assert store == {("MAV-2", 0): (0.79, alone)}
+    assert abs(float(angle_diff_deg(alone, second))) == pytest.approx(180.0)
