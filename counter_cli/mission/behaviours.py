@@ -6,6 +6,9 @@
   target only the two directions along its road), dropping those within ``relook_sep_deg`` of an
   earlier look, the one whose predicted look raises the combined ATR most (ties: the nearest
   to the vehicle's current course, then the first);
+* :func:`crab_heading` / :func:`course_for_heading` -- the wind triangle: the heading held to
+  track a course, and the course tracked holding a heading (a look's value depends on the
+  vehicle's heading, the pass on its course);
 * :func:`look_pass` -- the straight run-in / run-out through the target on a heading;
 * :func:`route_to_pass` -- a Dubins path (turn, line, turn) from the vehicle's pose to the
   run-in point on the pass heading, then the pass, as a waypoint list.
@@ -75,6 +78,26 @@ def choose_look_heading(candidates: np.ndarray, look_values, look_headings,
         if best_key is None or key > best_key:
             best, best_key = float(h), key
     return best
+
+
+def crab_heading(course_deg: float, wind_en_m_s, airspeed_m_s: float) -> float:
+    """Compass heading (deg) that tracks ``course_deg`` at ``airspeed_m_s`` in the horizontal
+    wind ``(east, north)`` m/s: ``h = c - asin(W_r / V_a)``, ``W_r`` the wind component to the
+    right of the track (clipped at +-90 deg when the cross wind exceeds the airspeed)."""
+    c = math.radians(course_deg)
+    w_right = float(wind_en_m_s[0]) * math.cos(c) - float(wind_en_m_s[1]) * math.sin(c)
+    crab = math.asin(min(max(w_right / airspeed_m_s, -1.0), 1.0))
+    return float(np.mod(course_deg - math.degrees(crab), 360.0))
+
+
+def course_for_heading(heading_deg: float, wind_en_m_s, airspeed_m_s: float) -> float:
+    """Compass course (deg) of the ground track when holding ``heading_deg`` at
+    ``airspeed_m_s`` in the wind ``(east, north)`` m/s (the inverse of :func:`crab_heading`
+    while the ground speed is positive)."""
+    h = math.radians(heading_deg)
+    ge = airspeed_m_s * math.sin(h) + float(wind_en_m_s[0])
+    gn = airspeed_m_s * math.cos(h) + float(wind_en_m_s[1])
+    return float(np.mod(math.degrees(math.atan2(ge, gn)), 360.0))
 
 
 def look_pass(target_xy, heading_deg: float, run_in_m: float, run_out_m: float) -> np.ndarray:

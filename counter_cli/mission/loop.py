@@ -944,14 +944,25 @@ class MissionLoop:
             cands = np.concatenate([cands, np.mod(cands + 45.0, 360.0)])
         y = self.sim.y[a.row]
         course = float(np.degrees(np.arctan2(y[3], y[4])))
+        t = self._aim_point(a, j)
+        # A look's value depends on the vehicle's heading, the pass on its course; in wind they
+        # differ by the crab. An on-road pass has the road's course (its heading follows); a
+        # best view is a heading (its course follows). Looks and candidates are compared as
+        # headings; the route is flown on the course.
+        views, courses = self._pass_views(a, t, cands)
+
+        def course_of(view: float) -> float:
+            return float(courses[int(np.argmin(np.abs(views - view)))])
+
         # MultiUAV2 plans re-looks from the estimated pose (and type): here the designation's
         # position and heading estimate; the size is the true one (docs/mission.md, Limits).
         def choose(avoid: list[float]) -> float | None:  # avoid: headings also kept off
-            return bh.choose_look_heading(cands, vals_all + [0.0] * len(avoid), heads + avoid,
+            return bh.choose_look_heading(views, vals_all + [0.0] * len(avoid), heads + avoid,
                                           h_est, float(self.targets.length_m[j]),
                                           float(self.targets.width_m[j]),
                                           self.m.planning.relook_sep_deg, course,
-                                          usable=lambda hh: self._pass_usable(a, j, hh))
+                                          usable=lambda v: self._pass_usable(a, j,
+                                                                             course_of(v)))
 
         h = choose(task.fruitless)
         if h is None and task.fruitless:
@@ -961,12 +972,30 @@ class MissionLoop:
         task.heading_deg = h
         task.tried.append(h)
         task.passes += 1
-        t = self._aim_point(a, j)
-        wp = bh.route_to_pass(y[:2], course, t, h, a.spec.look_in_m, a.spec.look_out_m,
-                              a.spec.turn_radius_m)
+        pass_course = course_of(h)
+        wp = bh.route_to_pass(y[:2], course, t, pass_course, a.spec.look_in_m,
+                              a.spec.look_out_m, a.spec.turn_radius_m)
         a.route = Route(np.column_stack([wp, np.full(len(wp), a.alt_m)]))
-        self.event("look_pass_planned", a.id, j, heading_deg=round(h, 3), pass_number=task.passes)
+        extra = {} if pass_course == h else {"course_deg": round(pass_course, 3)}
+        self.event("look_pass_planned", a.id, j, heading_deg=round(h, 3), pass_number=task.passes,
+                   **extra)
         return True
+
+    def _pass_views(self, a: Agent, aim_xy: np.ndarray,
+                    cands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(headings, courses)`` (deg, as arrays) of the candidate passes through ``aim_xy``:
+        the wind there at the vehicle's pass altitude makes them differ by the crab (equal in
+        still air). On a road the candidates are courses, otherwise headings."""
+        cands = np.asarray(cands, float)
+        wind_fn = self.sim.wind_fn
+        wind = (np.zeros(3) if wind_fn is None
+                else np.asarray(wind_fn(self.t, np.array([[*aim_xy, a.alt_m]])), float)[0])
+        if not wind[:2].any():
+            return cands, cands
+        va = a.spec.speed_m_s
+        if a.task is not None and self.road_dir[a.task.target] is not None:
+            return np.array([bh.crab_heading(c, wind, va) for c in cands]), cands
+        return cands, np.array([bh.course_for_heading(h, wind, va) for h in cands])
 
     def _start_task(self, a: Agent, task: Task) -> None:
         a.task = task

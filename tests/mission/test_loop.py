@@ -397,3 +397,29 @@ def test_an_assigned_mav_plans_from_the_looks_its_planner_holds(world, tmp_path)
     second, store = planned(alone)
     assert store == {("MAV-2", 0): (0.79, alone)}
     assert abs(float(angle_diff_deg(alone, second))) == pytest.approx(180.0)
+
+
+def test_look_passes_in_a_cross_wind_are_planned_as_headings(world, tmp_path):
+    """In wind a look's heading (what the camera sees) and its pass course differ by the crab:
+    an on-road pass keeps the road's course and records the heading it will hold."""
+    from counter_cli.frames import angle_diff_deg
+    from counter_cli.mission.loop import Task
+    from counter_cli.mission.stage import prepare
+    from counter_cli.targets.stage import place_targets
+    from counter_cli.wind.field import UniformWind
+
+    lot = tmp_path / "lot.geojson"
+    place_targets(city=world / "city.glb", roads=world / "roads.geojson", output=lot, seed=0,
+                  placements=[{"mode": "explicit", "x": 13.85, "y": -418.2,
+                               "heading_deg": 96.7, "type": "truck"}])
+    loop = prepare(mission(tmp_path), world / "city.glb", world / "roads.geojson", None, lot, 1,
+                   10.0)
+    loop.set_wind(UniformWind((0.0, 8.0, 0.0)))  # across the lot's east-west axis
+    suav, mav = loop.agents[0], loop.agents[1]
+    loop._release(mav, suav)
+    loop._start_task(mav, Task(0, "identify"))
+    ev = [e for e in loop.events if e["type"] == "look_pass_planned"][-1]
+    assert ev["course_deg"] in (90.0, 270.0)  # along the lot
+    crab = float(angle_diff_deg(ev["heading_deg"], ev["course_deg"]))
+    assert abs(crab) == pytest.approx(28.07, abs=0.01)  # asin(8 / 17)
+    assert mav.task.heading_deg == pytest.approx(ev["heading_deg"], abs=1e-3)

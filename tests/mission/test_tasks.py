@@ -68,3 +68,36 @@ def test_on_road_targets_are_approached_along_their_road():
     wp = bh.route_to_pass((0.0, -500.0), 0.0, (0.0, 0.0), 90.0, 200.0, 50.0, 60.0)
     # the route ends with the straight pass along the road through the target
     assert abs(wp[-1, 1]) < 1e-6 and wp[-1, 0] > 0 and abs(wp[-2, 1]) < 1e-6
+
+
+@pytest.mark.parametrize("course,wind,crab", [
+    (0.0, (8.0, 0.0), -28.07),   # north, the wind blowing east: the nose points west of north
+    (0.0, (-8.0, 0.0), 28.07),
+    (90.0, (0.0, 8.0), 28.07),   # east, the wind blowing north: the nose points south of east
+    (90.0, (8.0, 0.0), 0.0),     # a tail wind: no crab
+])
+def test_wind_triangle_heading_for_a_course(course, wind, crab):
+    """17 m/s through an 8 m/s cross wind: asin(8 / 17) = 28.07 deg of crab, into the wind;
+    holding that heading tracks the course."""
+    from counter_cli.frames import angle_diff_deg
+
+    h = bh.crab_heading(course, wind, 17.0)
+    assert float(angle_diff_deg(h, course)) == pytest.approx(crab, abs=0.01)
+    assert float(angle_diff_deg(bh.course_for_heading(h, wind, 17.0), course)) == pytest.approx(
+        0.0, abs=1e-9)
+
+
+def test_course_for_heading_is_the_ground_track():
+    import numpy as np
+
+    from counter_cli.frames import angle_diff_deg
+
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        h = float(rng.uniform(0, 360))
+        wind = rng.uniform(-8, 8, 2)
+        c = bh.course_for_heading(h, wind, 17.0)
+        g = 17.0 * np.array([np.sin(np.radians(h)), np.cos(np.radians(h))]) + wind
+        assert np.degrees(np.arctan2(g[0], g[1])) % 360.0 == pytest.approx(c, abs=1e-9)
+        assert abs(float(angle_diff_deg(bh.crab_heading(c, wind, 17.0), h))) < 1e-9
+    assert bh.course_for_heading(123.0, (0.0, 0.0), 17.0) == pytest.approx(123.0)
