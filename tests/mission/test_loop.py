@@ -343,6 +343,18 @@ def test_ground_contact_is_a_crash_event_and_the_run_goes_on(world, tmp_path):
     assert np.isfinite(loop.sim.y).all()
 
 
+def lot_target(world: Path, tmp: Path) -> Path:
+    """A targets file with one truck near the west end of parking lot 1 (its lot runs east-west;
+    from the lot the truck can be seen only looking west)."""
+    from counter_cli.targets.stage import place_targets
+
+    lot = tmp / "lot.geojson"
+    place_targets(city=world / "city.glb", roads=world / "roads.geojson", output=lot, seed=0,
+                  placements=[{"mode": "explicit", "x": 13.85, "y": -418.2,
+                               "heading_deg": 96.7, "type": "truck"}])
+    return lot
+
+
 def test_a_pass_that_gave_no_look_is_not_simply_flown_again(world, tmp_path):
     """A target near the end of a parking lot is seen from the lot only one way along it: when
     a pass gives no usable look, the next pass comes from another heading, and a fruitless
@@ -350,12 +362,8 @@ def test_a_pass_that_gave_no_look_is_not_simply_flown_again(world, tmp_path):
     from counter_cli.frames import angle_diff_deg
     from counter_cli.mission.loop import Task
     from counter_cli.mission.stage import prepare
-    from counter_cli.targets.stage import place_targets
 
-    lot = tmp_path / "lot.geojson"
-    place_targets(city=world / "city.glb", roads=world / "roads.geojson", output=lot, seed=0,
-                  placements=[{"mode": "explicit", "x": 13.85, "y": -418.2,
-                               "heading_deg": 96.7, "type": "truck"}])
+    lot = lot_target(world, tmp_path)
     loop = prepare(mission(tmp_path), world / "city.glb", world / "roads.geojson", None, lot, 1,
                    10.0)
     suav, mav = loop.agents[0], loop.agents[1]
@@ -376,12 +384,8 @@ def test_an_assigned_mav_plans_from_the_looks_its_planner_holds(world, tmp_path)
     from one heading flies its pass from another."""
     from counter_cli.frames import angle_diff_deg
     from counter_cli.mission.stage import prepare
-    from counter_cli.targets.stage import place_targets
 
-    lot = tmp_path / "lot.geojson"
-    place_targets(city=world / "city.glb", roads=world / "roads.geojson", output=lot, seed=0,
-                  placements=[{"mode": "explicit", "x": 13.85, "y": -418.2,
-                               "heading_deg": 96.7, "type": "truck"}])
+    lot = lot_target(world, tmp_path)
 
     def planned(seen_from: float | None) -> tuple[float, dict]:
         loop = prepare(mission(tmp_path, mavs=2), world / "city.glb", world / "roads.geojson",
@@ -405,13 +409,9 @@ def test_look_passes_in_a_cross_wind_are_planned_as_headings(world, tmp_path):
     from counter_cli.frames import angle_diff_deg
     from counter_cli.mission.loop import Task
     from counter_cli.mission.stage import prepare
-    from counter_cli.targets.stage import place_targets
     from counter_cli.wind.field import UniformWind
 
-    lot = tmp_path / "lot.geojson"
-    place_targets(city=world / "city.glb", roads=world / "roads.geojson", output=lot, seed=0,
-                  placements=[{"mode": "explicit", "x": 13.85, "y": -418.2,
-                               "heading_deg": 96.7, "type": "truck"}])
+    lot = lot_target(world, tmp_path)
     loop = prepare(mission(tmp_path), world / "city.glb", world / "roads.geojson", None, lot, 1,
                    10.0)
     loop.set_wind(UniformWind((0.0, 8.0, 0.0)))  # across the lot's east-west axis
