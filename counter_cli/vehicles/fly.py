@@ -88,6 +88,7 @@ class Simulation:
         self.model = Model(self.earth, fleet.mass, aero=self.forces, wind_fn=wind_fn)
         self.compiled = compiled
         self._earth_p = self.earth.params()
+        self._wind_p = rb.wind_params()  # the built-in wind: none (wind_fn supplies it)
         # Per-row control-law parameters and integrators for the compiled loop.
         n = fleet.n
         self.kind = np.zeros(n, dtype=np.int64)
@@ -112,7 +113,7 @@ class Simulation:
     def air(self) -> np.ndarray:
         """Air data ``(n, 16)`` of the current state (``AIR_*`` layout)."""
         air = np.empty((self.fleet.n, rb.NAIR))
-        rb.air_data_many(self.y, self._earth_p, self._fleet_args()[-1],
+        rb.air_data_many(self.y, self._earth_p, self._wind_p,
                          self.wind(self.t, self.y[:, :3]), air)  # fmt: skip
         return air
 
@@ -213,7 +214,7 @@ class Simulation:
             cached = (self.gains, self.consts, f.act_min_rad, f.act_max_rad, f.act_tau_s,
                       f.act_rate_rad_s, f.max_thrust_N, f.engine_tau_s, f.type_index, f.area_m2,
                       f.span_m, f.chord_m, f.cg_m, m.mass_kg, m.inertia_kg_m2, m.inertia_inv,
-                      ci, cf, meta, vals, self._earth_p, rb.wind_params())  # fmt: skip
+                      ci, cf, meta, vals, self._earth_p, self._wind_p)  # fmt: skip
             self.__dict__["_fleet_args_cache"] = cached
         return cached
 
