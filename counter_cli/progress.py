@@ -61,3 +61,53 @@ def track(
     finally:
         if progress is not None:
             progress.stop()
+
+
+class Ticker:
+    """A progress bar for loops that advance by several units at a time (a mission's steps
+    taken in batches): ``advance(k)`` after each batch; shown once the work passes ``delay_s``,
+    like :func:`track`. Use as a context manager (the bar is removed on exit)."""
+
+    def __init__(self, description: str, total: int, delay_s: float = 1.0) -> None:
+        self.description = description
+        self.total = total
+        self.delay_s = delay_s
+        self.completed = 0
+        self._on = enabled()
+        self._start = time.monotonic()
+        self._progress: Progress | None = None
+        self._task = None
+        self._shown = 0.0
+
+    def __enter__(self) -> Ticker:
+        return self
+
+    def advance(self, k: int = 1) -> None:
+        self.completed += k
+        if not self._on:
+            return
+        if self._progress is None:
+            if time.monotonic() - self._start <= self.delay_s:
+                return
+            self._progress = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.completed}/{task.total}"),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=stderr_console,
+                transient=True,
+            )
+            self._progress.start()
+            self._task = self._progress.add_task(self.description, total=self.total,
+                                                 completed=self.completed)
+            self._shown = time.monotonic()
+            return
+        now = time.monotonic()
+        if now - self._shown >= 0.1 or self.completed >= self.total:  # a tenth of a second
+            self._shown = now
+            self._progress.update(self._task, completed=self.completed)
+
+    def __exit__(self, *exc) -> None:
+        if self._progress is not None:
+            self._progress.stop()

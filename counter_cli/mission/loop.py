@@ -42,6 +42,7 @@ import shapely
 from counter_cli.city.model import City
 from counter_cli.mission import assignment as asg
 from counter_cli.mission import behaviours as bh
+from counter_cli.mission import core as cq
 from counter_cli.mission import hazards as hz
 from counter_cli.mission.comms import Comms
 from counter_cli.mission.dubins import heading_vector, path_to_standoff
@@ -53,7 +54,7 @@ from counter_cli.mission.runfiles import PHASES, TrajectoryLog
 from counter_cli.mission.search import search_route, split_area
 from counter_cli.mission.sensing import MissionSensing, SenseState
 from counter_cli.mission.tasks import MACHINES, Beliefs
-from counter_cli.progress import track
+from counter_cli.progress import Ticker
 from counter_cli.roads.lookup import RoadIndex
 from counter_cli.sensors import atr
 from counter_cli.sensors.los import LineOfSight
@@ -72,6 +73,12 @@ from counter_cli.wind.field import GridWind
 
 CONSUMERS = ("designation", "identification", "comms", "attack", "bda")
 STOWED, FLYING, LANDED, CRASHED, BATTERY_OUT = (PHASES.index(p) for p in PHASES)
+# The stages of a major step (MissionLoop._finish_step), in order.
+S_DYN, S_HAZ, S_MSG, S_SENSE, S_SENSE_APPLY, S_BEHAV, S_TIMED, S_GUIDE, S_END = range(9)
+_CORE_ENTRY = {S_DYN: cq.ENTRY_DYN, S_SENSE: cq.ENTRY_SENSE, S_GUIDE: cq.ENTRY_GUIDE}
+_RET_STAGE = {cq.RET_HAZ: S_HAZ, cq.RET_MSG: S_MSG, cq.RET_SENSE: S_SENSE_APPLY,
+              cq.RET_TIMED: S_BEHAV, cq.RET_BEHAV: S_BEHAV}
+_CORE_HORIZON = 256  # most steps one core call looks ahead
 LOOK_ROLES = {"identify", "classify", "verify"}
 
 
@@ -275,7 +282,9 @@ class MissionLoop:
         self._planned_on: tuple | None = None
         self.next_status_s = 0.0
         self.next_link_s = 0.0
+        self._cmd: Commands | None = None
         self.commands = self._guidance()
+        self._build_core()
 
     # --- setup ----------------------------------------------------------------------------
     def _area(self) -> tuple[float, float, float, float]:
@@ -364,6 +373,7 @@ class MissionLoop:
             wind_fn = SteadyWindMemo(wind_fn)
         self.sim.wind_fn = wind_fn
         self.sim.model.wind_fn = wind_fn
+        self._build_core()
 
     # --- events ---------------------------------------------------------------------------
     def event(self, name: str, vehicle: str | None = None, target: int | None = None,
@@ -399,21 +409,169 @@ class MissionLoop:
             if f and a.route is None:  # nothing to fly: orbit where it is
                 a.route = Route(y[a.row, :3].copy()[None, :], done=True)
             routes.append(a.route if f else None)
-        alt = self._alt_default.copy()
-        course = np.arctan2(y[:, 3], y[:, 4])
-        rate = np.zeros(n)
-        self._team_guidance.commands(routes, y, flying, alt, course, rate)
-        return Commands(alt, course, self._speed.copy(), np.zeros(n), rate)
+        # one set of command arrays, rewritten each step (the quiet core writes them too)
+        cmd = self._cmd
+        if cmd is None:
+            cmd = self._cmd = Commands(np.zeros(n), np.zeros(n), self._speed.copy(),
+                                       np.zeros(n), np.zeros(n))
+        np.copyto(cmd.alt_m, self._alt_default)
+        np.arctan2(y[:, 3], y[:, 4], out=cmd.course_rad)
+        cmd.course_rate_rad_s.fill(0.0)
+        self._team_guidance.commands(routes, y, flying, cmd.alt_m, cmd.course_rad,
+                                     cmd.course_rate_rad_s)
+        return cmd
 
     # --- the step -------------------------------------------------------------------------
     def run(self) -> None:
+        """Fly the mission: ``duration_s`` of major steps, or until every target is done.
+
+        Quiet stretches of steps run in the compiled core (:mod:`counter_cli.mission.core`),
+        which hands each step back to Python at the stage where Python has work; both give
+        the same bits (see :meth:`_steps`)."""
         n_steps = int(round(self.duration_s / self.dt))
+        self.log.reserve(n_steps + 1)
         self.record()
-        for _ in track(range(n_steps), "mission (sim steps)", total=n_steps):
-            self.step()
-            if self.finished():
-                self.event("mission_complete")
-                break
+        left = n_steps
+        with Ticker("mission (sim steps)", n_steps) as bar:
+            while left > 0:
+                done, finished = self._steps(left)
+                left -= done
+                bar.advance(done)
+                if finished:
+                    self.event("mission_complete")
+                    break
+
+    def _steps(self, max_steps: int) -> tuple[int, bool]:
+        """Take at least one and at most ``max_steps`` major steps; returns how many were
+        completed and whether the mission is finished (then the last of them ended it).
+
+        The stages of a step are those of :meth:`_finish_step`. The compiled core takes the
+        dynamics, hazards, sensing, route following and log row of every step it can and
+        stops where Python has work (a message, a sensing result, a due status or plan, a
+        behaviour about to act, an ending vehicle); Python then runs the step on from that
+        stage and hands it back at the next point the core can resume from (after the
+        messages: sensing; after planning: guidance) when :meth:`_core_ready` says so."""
+        done = 0
+        stage = S_DYN
+        core = self._core
+        while True:
+            if core is not None and stage in _CORE_ENTRY and self._core_ready():
+                entry = _CORE_ENTRY[stage]
+                n, msg_step, timed_step = self._horizon(entry, max_steps - done)
+                ret = core.call(entry, n, msg_step, timed_step, self._t_ahead, self.sim.t)
+                self._after_core(ret)
+                done += int(core.io[cq.IO_STEPS])
+                if ret == cq.RET_DONE or ret == cq.RET_ROUTE:
+                    return done, False
+                stage = _RET_STAGE[ret]
+                todo = int(core.io[cq.IO_TODO])
+            else:
+                todo = 0
+            stage = self._finish_step(stage, hand_back=core is not None, todo=todo)
+            if stage == S_END:
+                return done + 1, self.finished()
+            if self.finished():  # the step ends in Python, and the run with it
+                self._finish_step(stage)
+                return done + 1, True
+
+    def _horizon(self, entry: int, max_steps: int) -> tuple[int, int, int]:
+        """How far the core may go from here: ``(steps, msg_step, timed_step)``, the step
+        times in ``_t_ahead``. Step i of the call ends at ``_t_ahead[i]`` (step 0 is the
+        current one when the call starts inside it); the core stops after the dynamics of the
+        first step with messages due or a link check (``msg_step``), before the behaviours of
+        the first with a status, plan or report retry due (``timed_step``); -1: none."""
+        ahead = self._t_ahead
+        cap = min(max_steps, len(ahead))
+        q = self.comms._queue
+        t_msg = q[0][0] if q else math.inf
+        retry = self.m.planning.report_retry_s
+        sent = [t0 for a in self.agents if a.pending_reports and self.phase[a.row] == FLYING
+                for t0, _p in a.pending_reports.values()]
+        t = self.t
+        for i in range(cap):
+            if i or entry == cq.ENTRY_DYN:
+                t = round(t + self.dt, 9)
+            ahead[i] = t
+            if entry == cq.ENTRY_GUIDE and i == 0:
+                continue  # Python has taken this step up to its guidance
+            if (i or entry == cq.ENTRY_DYN) and (t_msg <= t + 1e-9
+                                                 or t + 1e-9 >= self.next_link_s):
+                timed = (t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s
+                         or any(t - t0 >= retry for t0 in sent))
+                return i + 1, i, i if timed else -1
+            if (t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s
+                    or any(t - t0 >= retry for t0 in sent)):
+                return i + 1, -1, i
+        return cap, -1, -1
+
+    def _after_core(self, ret: int) -> None:
+        """The loop's clocks, log and routes after a core call."""
+        io = self._core.io
+        last = int(io[cq.IO_AT])
+        self.t = float(self._t_ahead[last])
+        for _ in range(int(io[cq.IO_DYN])):  # the simulation clock, as advance() keeps it
+            self.sim.t += self.substeps * self.sim.dt
+        self.log.commit(int(io[cq.IO_RECS]))
+        if io[cq.IO_LEGS]:
+            self._team_guidance.write_back(self._core_routes)
+
+    def _core_ready(self) -> bool:
+        """Whether the core may take over here: no plan is called for by what changed, every
+        flying vehicle has a route, its task still needed and not waiting on a finished
+        route. Fills the core's behaviour trips (attack aims, recovery points and battery
+        tests) and packs the routes for its guidance."""
+        if self._plan_key() != self._planned_on:
+            return False
+        core = self._core
+        prox_r = core.prox_r
+        prox_r.fill(-1.0)
+        core.rec_on.fill(False)
+        routes = self._core_routes
+        rc = self.m.recovery
+        for a in self.agents:
+            r = a.row
+            if self.phase[r] != FLYING:
+                routes[r] = None
+                continue
+            if a.route is None:
+                return False
+            routes[r] = a.route
+            task = a.task
+            if task is None:
+                if rc.enabled and a.spec.carried:
+                    if a.returning:
+                        core.prox_xy[r] = self._home
+                        prox_r[r] = rc.radius_m
+                    else:
+                        core.rec_on[r] = True
+                continue
+            j = task.target
+            st = int(self.beliefs.of(a.id)[j])
+            if self.machine.task_for(st, self._classified_as_target(j)) != task.kind:
+                return False
+            if task.kind == "attack":
+                core.prox_xy[r] = self._target_estimate(a, j)
+                prox_r[r] = self.m.attack.hit_radius_m
+            elif a.route.done:
+                return False
+        self._team_guidance.prepare(routes)
+        return True
+
+    def _build_core(self) -> None:
+        """The compiled quiet-step core, when this run qualifies: compiled sensing and the
+        compiled dynamics, in still air or a steady grid wind (any other wind field: every
+        step in Python)."""
+        self._core = None
+        self._core_routes: list = [None] * len(self.agents)
+        self._t_ahead = np.zeros(_CORE_HORIZON)
+        wind = self.sim.wind_fn
+        if isinstance(wind, SteadyWindMemo):
+            wind = wind.wind_fn
+        if self._sensing is None or not self.sim.compiled:
+            return
+        if wind is not None and type(wind) is not GridWind:
+            return
+        self._core = cq.QuietCore(self, wind)
 
     def finished(self) -> bool:
         """Whether every target reached its terminal state in the ground's picture (looked at
@@ -444,27 +602,49 @@ class MissionLoop:
         return known
 
     def step(self) -> None:
-        cmd = self.commands
-        sim = self.sim
-        sim.advance(cmd, self.substeps)
-        self.t = round(self.t + self.dt, 9)
-        self._after_dynamics()
-        self._comms_update()
-        for msg in self.comms.due(self.t):
-            self._handle(msg)
-        self._sense()
-        self._behaviours()
-        if self.t + 1e-9 >= self.next_status_s:
-            self._status()
-            self.next_status_s = self.t + self.m.planning.status_period_s
-        # Re-plan on events (what a planner knows changed) and at least every replan_s.
-        # (the key only when the period has not already called for a plan)
-        if self.t + 1e-9 >= self.next_plan_s or self._plan_key() != self._planned_on:
-            self._plan()
-            self.next_plan_s = self.t + self.m.planning.replan_s
-            self._planned_on = self._plan_key()
+        """One major step, all in Python (the reference the core reproduces)."""
+        self._finish_step(S_DYN)
+
+    def _finish_step(self, stage: int, hand_back: bool = False, todo: int = 0) -> int:
+        """Run the current step from ``stage`` (``S_*``) on; with ``hand_back``, stop at the
+        first point the core can resume from (returns ``S_SENSE`` after the messages,
+        ``S_GUIDE`` after planning), else finish the step (returns ``S_END``). ``todo``: the
+        sensing result the core handed over at ``S_SENSE_APPLY`` (< 0: the numpy path)."""
+        if stage <= S_DYN:
+            self.sim.advance(self.commands, self.substeps)
+            self.t = round(self.t + self.dt, 9)
+        if stage <= S_HAZ:
+            self._after_dynamics()
+        if stage <= S_MSG:
+            self._comms_update()
+            for msg in self.comms.due(self.t):
+                self._handle(msg)
+            if hand_back:
+                return S_SENSE
+        if stage <= S_SENSE:
+            self._sense()
+        elif stage == S_SENSE_APPLY:
+            if todo < 0:
+                self._sense_groups()
+            else:
+                self._sense_apply()
+        if stage <= S_BEHAV:
+            self._behaviours()
+        if stage <= S_TIMED:
+            if self.t + 1e-9 >= self.next_status_s:
+                self._status()
+                self.next_status_s = self.t + self.m.planning.status_period_s
+            # Re-plan on events (what a planner knows changed) and at least every replan_s.
+            # (the key only when the period has not already called for a plan)
+            if self.t + 1e-9 >= self.next_plan_s or self._plan_key() != self._planned_on:
+                self._plan()
+                self.next_plan_s = self.t + self.m.planning.replan_s
+                self._planned_on = self._plan_key()
+            if hand_back:
+                return S_GUIDE
         self.commands = self._guidance()
         self.record()
+        return S_END
 
     def _after_dynamics(self) -> None:
         """Stowed vehicles ride along; crashes and empty batteries end vehicles (compiled
@@ -485,8 +665,8 @@ class MissionLoop:
                                           (hz.BATTERY, BATTERY_OUT, "battery_out", {})):
             for r in np.flatnonzero(why == cause):
                 self._end(self.agents[r], phase, name, **extra)
-        self.prev_pos = sim.y[:, :3].copy()
-        self.prev_vel = sim.y[:, 3:6].copy()
+        self.prev_pos[:] = sim.y[:, :3]  # in place: the core holds these arrays
+        self.prev_vel[:] = sim.y[:, 3:6]
 
     def _after_dynamics_numpy(self) -> None:
         """The reference form of :meth:`_after_dynamics` (numpy, and Embree when the building
@@ -510,8 +690,8 @@ class MissionLoop:
             if self.phase[a.row] == FLYING:
                 if self.t - a.t_launch_s >= a.spec.endurance_s:
                     self._end(a, BATTERY_OUT, "battery_out")
-        self.prev_pos = sim.y[:, :3].copy()
-        self.prev_vel = sim.y[:, 3:6].copy()
+        self.prev_pos[:] = sim.y[:, :3]  # in place: the core holds these arrays
+        self.prev_vel[:] = sim.y[:, 3:6]
 
     def _build_step_tables(self) -> None:
         """Per-row constants and scratch of the compiled per-step parts (after the team)."""
@@ -714,8 +894,11 @@ class MissionLoop:
         if todo < 0:  # a batch for the Embree backend: this step takes the numpy path
             self._sense_groups()
             return
-        if todo == 0:
-            return
+        if todo > 0:
+            self._sense_apply()
+
+    def _sense_apply(self) -> None:
+        """The designations and looks of the compiled sensing step (in ``_sense_state``)."""
         st = self._sense_state
         for row in self._sense_order:  # the numpy path's order: by sensor group, team order
             a = self.agents[row]

@@ -90,6 +90,16 @@ class TeamGuidance:
                  course: np.ndarray, rate: np.ndarray) -> None:
         """Write the commands of flying rows into ``alt``, ``course``, ``rate`` (n,), which
         hold the defaults for the others; ``routes[i]`` is row i's route (None: not flying)."""
+        self.prepare(routes)
+        leg, cyclic, done = self.leg_arrays()
+        if _follow(np.ascontiguousarray(y, dtype=np.float64), self._wp, self._start, leg,
+                   cyclic, done, np.ascontiguousarray(flying, dtype=np.bool_), self.gains, alt,
+                   course, rate):
+            self.write_back(routes)
+
+    def prepare(self, routes: list) -> None:
+        """Pack ``routes`` (one per row, None: not flying) for :func:`_follow`: the waypoints
+        when a route changed, the legs and flags when they differ from the last call's."""
         key = tuple(-1 if r is None else r.uid for r in routes)
         if key != self._key:
             wps = [np.zeros((0, 3)) if r is None else np.asarray(r.wp, np.float64).reshape(-1, 3)
@@ -103,15 +113,23 @@ class TeamGuidance:
         vals = [(0, False, False) if r is None else (r.leg, r.cyclic, r.done) for r in routes]
         if vals != self._vals:
             self._legs = np.array(vals, dtype=np.int64).reshape(-1, 3)
-        legs = self._legs
-        leg, cyclic, done = legs[:, 0], legs[:, 1], legs[:, 2]
-        if _follow(np.ascontiguousarray(y, dtype=np.float64), self._wp, self._start, leg,
-                   cyclic, done, np.ascontiguousarray(flying, dtype=np.bool_), self.gains, alt,
-                   course, rate):
-            for r, lg, dn in zip(routes, leg.tolist(), done.tolist(), strict=True):
-                if r is not None:
-                    r.leg = lg
-                    r.done = bool(dn)
-            vals = [(0, False, False) if r is None else (r.leg, r.cyclic, r.done)
-                    for r in routes]
         self._vals = vals
+
+    def leg_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(leg, cyclic, done)`` (n,) int views that :func:`_follow` advances in place."""
+        legs = self._legs
+        return legs[:, 0], legs[:, 1], legs[:, 2]
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(waypoints (k, 3), row starts (n + 1,))`` of the prepared routes."""
+        return self._wp, self._start
+
+    def write_back(self, routes: list) -> None:
+        """Copy the legs and done flags :func:`_follow` advanced into the routes."""
+        legs = self._legs
+        for r, lg, dn in zip(routes, legs[:, 0].tolist(), legs[:, 2].tolist(), strict=True):
+            if r is not None:
+                r.leg = lg
+                r.done = bool(dn)
+        self._vals = [(0, False, False) if r is None else (r.leg, r.cyclic, r.done)
+                      for r in routes]

@@ -129,6 +129,23 @@ class TrajectoryLog:
         self._n_buffered = k + 1
         return k
 
+    def reserve(self, rows: int) -> int:
+        """Make room for ``rows`` more rows filled in place (the buffers grown now, so
+        :attr:`buffers` stays valid while they are filled); returns the first row's index.
+        :meth:`commit` then counts the rows written."""
+        if self._rows:
+            raise ValueError("this log is filled through append")
+        k = self._n_buffered
+        if self._buffers is None or k + rows > len(self._buffers["time"]):
+            self._grow(max(64, 2 * k, k + rows))
+        return k
+
+    def commit(self, rows: int) -> None:
+        """Count ``rows`` rows written after :meth:`reserve` (times included)."""
+        if self._buffers is None or self._n_buffered + rows > len(self._buffers["time"]):
+            raise ValueError("commit past the reserved rows")
+        self._n_buffered += rows
+
     @property
     def buffers(self) -> dict[str, np.ndarray]:
         """The preallocated ``(capacity, ...)`` buffers of :meth:`next_row` (and ``time``)."""

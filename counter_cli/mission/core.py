@@ -1,0 +1,278 @@
+"""The mission's quiet steps in one compiled call: many major steps at a time.
+
+Most 0.1 s major steps of a mission change nothing a Python decision reads: the vehicles fly
+their routes, nothing new comes into view, no message arrives, no status or plan is due. Those
+steps are the same chain of compiled calls every time -- dynamics (:func:`.fused._fly_rows`
+with the wind grid sampled at the step's start), hazards (:func:`.hazards.after_dynamics`),
+sensing (:func:`.sensing._sense_step`), route following (:func:`.route_guidance._follow`) and
+the log row (:func:`.record.record_row`) -- so :func:`run_steps` runs them back to back for
+as many steps as it may, and returns to Python at the first point where Python has work:
+
+* ``RET_HAZ``: after a step's dynamics, a vehicle ends (crash, battery) or the building test
+  needs Embree; nothing of the hazards is committed (Python redoes them);
+* ``RET_MSG``: after a step's dynamics and hazards, when messages are due or the link check is
+  (the caller says at which step: ``msg_step``);
+* ``RET_SENSE``: after a step's sensing, when it has designations or looks to handle (or needs
+  the numpy path: ``io[IO_TODO] < 0``, the memory untouched);
+* ``RET_TIMED``: before a step's behaviours, when the caller's ``timed_step`` has come
+  (status, planning or a report retry is due);
+* ``RET_BEHAV``: before a step's behaviours, when a vehicle is close enough to its attack aim
+  or recovery point, or its battery low enough, that the behaviour would act;
+* ``RET_ROUTE``: after a complete step whose route following ended a route (a finished
+  route is what a behaviour acts on); a switched leg only sets ``io[IO_LEGS]``, and the
+  caller writes the legs back to the routes after any call that set it;
+* ``RET_DONE``: ``max_steps`` steps complete.
+
+Each part is the same compiled function the Python step calls, on the same arrays, in the same
+order, so a run is bit-identical whichever way its steps are taken (tested against the
+step-by-step path). A call may start inside a step (``entry``): at ``ENTRY_SENSE`` after
+Python handled the step's messages, at ``ENTRY_GUIDE`` after Python planned.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from counter_cli.mission.hazards import after_dynamics
+from counter_cli.mission.record import record_row
+from counter_cli.mission.route_guidance import _follow
+from counter_cli.mission.runfiles import PHASES
+from counter_cli.mission.sensing import _sense_step
+from counter_cli.vehicles.fused import _fly_rows
+from counter_cli.vehicles.rigid_body import AIR_VT, NAIR, air_data_many
+from counter_cli.wind.field import _interp_point
+
+STOWED, FLYING = PHASES.index("stowed"), PHASES.index("flying")
+ENTRY_DYN, ENTRY_SENSE, ENTRY_GUIDE = 0, 1, 2
+RET_DONE, RET_HAZ, RET_MSG, RET_SENSE, RET_TIMED, RET_BEHAV, RET_ROUTE = range(7)
+# io (int64) slots: inputs, then what the call did
+IO_ENTRY, IO_MAX, IO_MSG_STEP, IO_TIMED_STEP, IO_K0 = range(5)  # inputs
+# outputs: steps completed, dynamics run, log rows written, the sensing count, the step
+# stopped in, whether a route's leg or end changed
+IO_STEPS, IO_DYN, IO_RECS, IO_TODO, IO_AT, IO_LEGS = range(5, 11)
+N_IO = 11
+# fio (float64) slots
+FIO_RESERVE_S = 0
+
+
+@numba.njit(cache=True)
+def _sample_wind(y, has_grid, flat, geom, prof, pos, wind):
+    """``wind (n, 3)`` at the positions of ``y`` (zero without a grid): the grid field's
+    per-point interpolation on a contiguous copy of the positions, as ``GridWind`` does."""
+    n = y.shape[0]
+    for i in range(n):
+        for c in range(3):
+            pos[i, c] = y[i, c]
+            wind[i, c] = 0.0
+    if has_grid:
+        for i in range(n):
+            _interp_point(i, pos, flat, geom, prof, wind)
+
+
+@numba.njit(cache=True)
+def _behaviour_trip(t_s, y, flying, prox_xy, prox_r, rec_on, home_xy, endurance_s, t_launch_s,
+                    speed_m_s, reserve_s):
+    """Whether a flying row's behaviour may act this step: within reach of its point
+    (``prox_r >= 0``: an attack aim or the recovery point; the loop's own test, by the
+    upper bound of the distance less its margin) or, for a free carried row (``rec_on``),
+    the battery test of ``MissionLoop._maybe_recover`` failing (its exact arithmetic)."""
+    for i in range(y.shape[0]):
+        if not flying[i]:
+            continue
+        if prox_r[i] >= 0.0:
+            dx = y[i, 0] - prox_xy[i, 0]
+            dy = y[i, 1] - prox_xy[i, 1]
+            if not math.sqrt(dx * dx + dy * dy) * (1.0 + 1e-9) * (1.0 - 2e-9) > prox_r[i]:
+                return True
+        if rec_on[i]:
+            left_s = endurance_s[i] - (t_s - t_launch_s[i])
+            dx = y[i, 0] - home_xy[0]
+            dy = y[i, 1] - home_xy[1]
+            if not left_s > math.sqrt(dx * dx + dy * dy) * (1.0 + 1e-9) / speed_m_s[i] \
+                    + reserve_s:
+                return True
+    return False
+
+
+@numba.njit(cache=True)
+def run_steps(io, fio, t_step, sim_t0, nsub, dt,
+              # dynamics state and commands (fused._fly_rows)
+              y, defl, thrust, surf_cmd, thr_cmd, integ, crashed, crash_t, active, kind,
+              alt_c, course_c, speed_c, beta_c, rate_ff,
+              gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
+              chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind_p,
+              # the wind grid and scratch
+              has_grid, w_flat, w_geom, w_prof, pos_scratch, wind, air, airspeed,
+              # hazards (hazards.after_dynamics)
+              phase, carrier, prev_pos, prev_vel, t_launch_s, endurance_s, flying_code,
+              stowed_code, has_scene, tri, box, tstart, grid, cell_start, cell_items, cell_top,
+              tol, embree_min, seg_org, seg_end, seg_row, seg_out, why,
+              # sensing (sensing._sense_step)
+              flying, belief, searcher, looker, fp, ip, bp, lay, sf, si, sb, slay,
+              # behaviour trips
+              prox_xy, prox_r, rec_on, home_xy, speed_m_s,
+              # route following (route_guidance._follow)
+              wp, wp_start, leg, cyclic, done, g_gains, alt_default,
+              # the log (record.record_row)
+              t_landed_s, footprints, sensor_on, target_state, target_atr, euler, b_time,
+              b_x, b_y, b_z, b_roll, b_pitch, b_heading, b_air, b_batt, b_phase, b_on, b_fp,
+              b_state, b_atr):
+    """Run up to ``io[IO_MAX]`` major steps (see the module docstring for where it stops).
+
+    ``t_step[i]`` is the mission time at the end of step i of this call (the loop's rounded
+    clock), ``sim_t0`` the simulation clock at the first dynamics, each step's dynamics
+    ``nsub`` substeps of ``dt`` s. Returns the ``RET_*`` code; ``io`` gets the steps completed,
+    dynamics run, log rows written (from row ``io[IO_K0]``), the sensing count and the step
+    index stopped in.
+    """
+    entry = io[IO_ENTRY]
+    msg_step = io[IO_MSG_STEP]
+    timed_step = io[IO_TIMED_STEP]
+    k0 = io[IO_K0]
+    reserve_s = fio[FIO_RESERVE_S]
+    io[IO_STEPS] = 0
+    io[IO_DYN] = 0
+    io[IO_RECS] = 0
+    io[IO_TODO] = 0
+    io[IO_LEGS] = 0
+    n = y.shape[0]
+    sim_t = sim_t0
+    have_wind = False
+    for i in range(io[IO_MAX]):
+        io[IO_AT] = i
+        t = t_step[i]
+        if entry <= ENTRY_DYN:
+            if not have_wind:
+                _sample_wind(y, has_grid, w_flat, w_geom, w_prof, pos_scratch, wind)
+            _fly_rows(0, n, nsub, sim_t, dt, True, y, defl, thrust, surf_cmd, thr_cmd, integ,
+                      crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c,
+                      rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau,
+                      tix, area, span, chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth,
+                      wind_p, wind)
+            sim_t += nsub * dt
+            io[IO_DYN] += 1
+            have_wind = False
+            if after_dynamics(y, phase, carrier, crashed, prev_pos, prev_vel, t, t_launch_s,
+                              endurance_s, flying_code, stowed_code, has_scene, tri, box,
+                              tstart, grid, cell_start, cell_items, cell_top, tol, embree_min,
+                              seg_org, seg_end, seg_row, seg_out, why) != 0:
+                return RET_HAZ
+            if i == msg_step:
+                return RET_MSG
+        if entry <= ENTRY_SENSE:
+            todo = _sense_step(y, flying, belief, searcher, looker, fp, ip, bp, lay, sf, si,
+                               sb, slay)
+            if todo != 0:
+                io[IO_TODO] = todo
+                return RET_SENSE
+            if i == timed_step:
+                return RET_TIMED
+            if _behaviour_trip(t, y, flying, prox_xy, prox_r, rec_on, home_xy, endurance_s,
+                               t_launch_s, speed_m_s, reserve_s):
+                return RET_BEHAV
+        # guidance: the loop's defaults for rows not flying, then the routes
+        for r in range(n):
+            alt_c[r] = alt_default[r]
+            course_c[r] = math.atan2(y[r, 3], y[r, 4])
+            rate_ff[r] = 0.0
+        n_done = 0
+        for r in range(n):
+            n_done += done[r]
+        ended = False
+        if _follow(y, wp, wp_start, leg, cyclic, done, flying, g_gains, alt_c, course_c,
+                   rate_ff):
+            io[IO_LEGS] = 1  # the caller copies the legs into the routes
+            for r in range(n):
+                n_done -= done[r]
+            ended = n_done != 0  # (done flags only ever turn on)
+        # the log row, with the air data of the wind the next step's dynamics also use
+        _sample_wind(y, has_grid, w_flat, w_geom, w_prof, pos_scratch, wind)
+        have_wind = True
+        air_data_many(y, earth, wind_p, wind, air)
+        for r in range(n):
+            airspeed[r] = air[r, AIR_VT]
+        k = k0 + io[IO_RECS]
+        b_time[k] = t
+        record_row(k, t, y, airspeed, phase, flying_code, stowed_code, t_launch_s,
+                   t_landed_s, endurance_s, footprints, sensor_on, target_state, target_atr,
+                   euler, b_x, b_y, b_z, b_roll, b_pitch, b_heading, b_air, b_batt, b_phase,
+                   b_on, b_fp, b_state, b_atr)
+        io[IO_RECS] += 1
+        io[IO_STEPS] += 1
+        entry = ENTRY_DYN
+        if ended:
+            return RET_ROUTE
+    return RET_DONE
+
+
+def empty_grid() -> tuple:
+    """The wind-grid arguments of still air (``has_grid`` False)."""
+    return (False, np.zeros(6, np.float32), np.zeros(10), np.zeros(8))
+
+
+class QuietCore:
+    """:func:`run_steps` bound to one mission loop: the arguments that never change are
+    gathered once, the rest at each call.
+
+    Args:
+        loop: the :class:`~counter_cli.mission.loop.MissionLoop` (built, compiled sensing on,
+            the wind None or a steady grid field: see :meth:`supports`).
+        grid: the wind's :class:`~counter_cli.wind.field.GridWind`, or None for still air.
+    """
+
+    def __init__(self, loop, grid) -> None:
+        sim = loop.sim
+        n = sim.fleet.n
+        self.loop = loop
+        self.io = np.zeros(N_IO, dtype=np.int64)
+        self.fio = np.zeros(1)
+        self.fio[FIO_RESERVE_S] = loop.m.recovery.reserve_s
+        wind_args = empty_grid() if grid is None else (True, grid._vel, grid._geom, grid._prof)
+        self._wind = (*wind_args, np.zeros((n, 3)), np.zeros((n, 3)),
+                      np.zeros((n, NAIR)), np.zeros(n))
+        self._static_sense = loop._sensing._args
+        # behaviour trips (filled by the loop's readiness check)
+        self.prox_xy = np.zeros((n, 2))
+        self.prox_r = np.full(n, -1.0)
+        self.rec_on = np.zeros(n, dtype=np.bool_)
+        self.home_xy = np.ascontiguousarray(loop._home, dtype=np.float64)
+        self.speed_m_s = np.array([a.spec.speed_m_s for a in loop.agents], dtype=np.float64)
+
+    def call(self, entry: int, max_steps: int, msg_step: int, timed_step: int,
+             t_step: np.ndarray, sim_t0: float) -> int:
+        """One :func:`run_steps` call on the loop's current arrays; returns its code (the
+        counts are in :attr:`io`)."""
+        lp = self.loop
+        sim = lp.sim
+        io = self.io
+        io[IO_ENTRY] = entry
+        io[IO_MAX] = max_steps
+        io[IO_MSG_STEP] = msg_step
+        io[IO_TIMED_STEP] = timed_step
+        io[IO_K0] = lp.log.reserve(max_steps)
+        cmd = lp.commands
+        forces = sim.forces
+        tg = lp._team_guidance
+        wp, wp_start = tg.packed()
+        leg, cyclic, done = tg.leg_arrays()
+        b = lp.log.buffers
+        ground = lp.beliefs.of("ground")
+        return run_steps(
+            io, self.fio, t_step, sim_t0, lp.substeps, sim.dt,
+            sim.y, forces.deflection_rad, forces.thrust_N, sim.surface_cmd, sim.throttle_cmd,
+            sim.integ, sim.crashed, sim.crash_time_s, sim.active, sim.kind,
+            cmd.alt_m, cmd.course_rad, cmd.airspeed_m_s, cmd.sideslip_rad,
+            cmd.course_rate_rad_s, *sim._fleet_args(),
+            *self._wind,
+            lp.phase, lp._carrier, lp.prev_pos, lp.prev_vel, lp._t_launch, lp._endurance,
+            FLYING, STOWED, *lp._scene, *lp._seg_scratch, lp._why,
+            lp.phase == FLYING, lp.beliefs.state, *self._static_sense,
+            self.prox_xy, self.prox_r, self.rec_on, self.home_xy, self.speed_m_s,
+            wp, wp_start, leg, cyclic, done, tg.gains, lp._alt_default,
+            lp._t_landed, lp.footprints, lp.sensor_on, ground, lp.atr_best, lp._euler_scratch,
+            b["time"], b["x_m"], b["y_m"], b["z_m"], b["roll_deg"], b["pitch_deg"],
+            b["heading_deg"], b["airspeed_mps"], b["battery_frac"], b["phase"], b["sensor_on"],
+            b["footprint_xy_m"], b["target_state"], b["target_atr"])
