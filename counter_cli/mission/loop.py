@@ -79,6 +79,7 @@ _CORE_ENTRY = {S_DYN: cq.ENTRY_DYN, S_SENSE: cq.ENTRY_SENSE, S_GUIDE: cq.ENTRY_G
 _RET_STAGE = {cq.RET_HAZ: S_HAZ, cq.RET_MSG: S_MSG, cq.RET_SENSE: S_SENSE_APPLY,
               cq.RET_TIMED: S_BEHAV, cq.RET_BEHAV: S_BEHAV}
 _CORE_HORIZON = 256  # most steps one core call looks ahead
+_MSG_NOW, _MSG_DEFER, _MSG_NOOP = range(3)  # how a queued message is handled
 LOOK_ROLES = {"identify", "classify", "verify"}
 
 
@@ -478,12 +479,25 @@ class MissionLoop:
         """How far the core may go from here: ``(steps, msg_step, timed_step)``, the step
         times in ``_t_ahead``. Step i of the call ends at ``_t_ahead[i]`` (step 0 is the
         current one when the call starts inside it); the core stops after the dynamics of the
-        first step with messages due or a link check (``msg_step``), before the behaviours of
-        the first with a status, plan or report retry due (``timed_step``); -1: none."""
+        first step with messages to handle or a link check (``msg_step``), before the
+        behaviours of the first with a status, plan or report retry due (``timed_step``);
+        -1: none. ``max_steps``: the steps left in the run.
+
+        Messages whose handling changes nothing (:meth:`_message_kind`) do not stop the core;
+        those that only refresh a planner's picture of a teammate's position wait for the
+        next step that plans (or the run's last), where they are handled first, in order:
+        nothing reads that picture in between."""
         ahead = self._t_ahead
         cap = min(max_steps, len(ahead))
-        q = self.comms._queue
-        t_msg = q[0][0] if q else math.inf
+        run_end = cap == max_steps
+        t_msg = t_defer = math.inf
+        for t_act, _id, msg in self.comms._queue:
+            if t_act < t_msg:
+                kind = self._message_kind(msg)
+                if kind == _MSG_NOW:
+                    t_msg = t_act
+                elif kind == _MSG_DEFER and t_act < t_defer:
+                    t_defer = t_act
         retry = self.m.planning.report_retry_s
         sent = [t0 for a in self.agents if a.pending_reports and self.phase[a.row] == FLYING
                 for t0, _p in a.pending_reports.values()]
@@ -494,15 +508,46 @@ class MissionLoop:
             ahead[i] = t
             if entry == cq.ENTRY_GUIDE and i == 0:
                 continue  # Python has taken this step up to its guidance
-            if (i or entry == cq.ENTRY_DYN) and (t_msg <= t + 1e-9
-                                                 or t + 1e-9 >= self.next_link_s):
-                timed = (t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s
-                         or any(t - t0 >= retry for t0 in sent))
+            timed = (t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s
+                     or any(t - t0 >= retry for t0 in sent))
+            if (i or entry == cq.ENTRY_DYN) and (
+                    t_msg <= t + 1e-9 or t + 1e-9 >= self.next_link_s
+                    or (t_defer <= t + 1e-9 and (timed or (run_end and i == cap - 1)))):
                 return i + 1, i, i if timed else -1
-            if (t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s
-                    or any(t - t0 >= retry for t0 in sent)):
+            if timed:
                 return i + 1, -1, i
         return cap, -1, -1
+
+    def _message_kind(self, msg) -> int:
+        """How :meth:`_handle` would treat ``msg``: ``_MSG_NOOP`` (a status to the ground, or
+        to a node that is gone: nothing happens), ``_MSG_DEFER`` (a status to a planner that
+        only refreshes the sender's position and course in its picture: the sender is known
+        to it with the same task, and neither plans, so nobody yields) or ``_MSG_NOW``."""
+        if msg.type != "status":
+            return _MSG_NOW
+        if msg.dst == "ground" or msg.dst not in self.comms.alive:
+            return _MSG_NOOP
+        a = self._agent(msg.dst)
+        src = self._agent(msg.src)
+        if a is None or src is None:
+            return _MSG_NOOP
+        held = a.known.get(src.row)
+        if held is None or (a.has("plan") and src.has("plan")):
+            return _MSG_NOW
+        p = msg.payload
+        tgt = -1 if p["task"] is None else self._target_of(p["task"])
+        return _MSG_DEFER if held[2] == tgt and held[3] == p.get("kind") else _MSG_NOW
+
+    def _timed_due(self) -> bool:
+        """Whether this step's behaviours or planning have time-driven work (a status, a plan
+        or a report retry due)."""
+        t = self.t
+        if t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s:
+            return True
+        retry = self.m.planning.report_retry_s
+        return any(t - t0 >= retry for a in self.agents
+                   if a.pending_reports and self.phase[a.row] == FLYING
+                   for t0, _p in a.pending_reports.values())
 
     def _after_core(self, ret: int) -> None:
         """The loop's clocks, log and routes after a core call."""
@@ -619,7 +664,9 @@ class MissionLoop:
             self._comms_update()
             for msg in self.comms.due(self.t):
                 self._handle(msg)
-            if hand_back:
+            # the core takes the sensing on unless planning is due this step anyway (then
+            # Python goes on: cheaper than a round trip)
+            if hand_back and not self._timed_due():
                 return S_SENSE
         if stage <= S_SENSE:
             self._sense()

@@ -34,12 +34,16 @@ def world(tmp_path_factory) -> Path:
     return d
 
 
-def fly(world: Path, seconds: float, numpy_sense=None, numpy_ends=None):
+def fly(world: Path, seconds: float, numpy_sense=None, numpy_ends=None, core=True):
     """Run ``seconds``; ``numpy_sense(k)`` / ``numpy_ends(k)`` True: step k takes the numpy
-    path of the sensing / of the ends (None: never)."""
+    path of the sensing / of the ends (None: never); those runs, and ``core=False``, take
+    every step in Python (:meth:`MissionLoop.step`), the others the quiet-step core."""
     loop = prepare(world / "mission.toml", world / "city.glb", world / "roads.geojson", None,
                    world / "targets.geojson", 3, seconds)
     assert loop._sensing is not None  # the demo team qualifies for the compiled sensing
+    assert loop._core is not None  # and for the quiet-step core
+    if not core or numpy_sense is not None or numpy_ends is not None:
+        loop._core = None
     step_no = [0]
     if numpy_sense is not None:
         compiled = loop._sensing.step
@@ -81,6 +85,10 @@ def compiled(world):
 def test_the_run_sees_looks_and_ends(compiled):
     kinds = {e["type"] for e in compiled.events}
     assert {"designated", "look", "released", "battery_out"} <= kinds
+
+
+def test_python_steps_give_the_core_run(world, compiled):
+    same_run(compiled, fly(world, 150.0, core=False))
 
 
 def test_numpy_sensing_gives_the_same_run(world, compiled):

@@ -1,0 +1,71 @@
+"""The quiet-step core (counter_cli.mission.core) gives the run of the Python step, bit for
+bit: in the CFD wind, with attacks (wide-area search) and with recoveries; and it does take
+most steps."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from counter_cli.mission import core as cq
+from counter_cli.mission.stage import prepare
+from tests.mission.test_compiled_step import TARGETS, same_run
+from tests.mission_world import build_world
+
+ROOT = Path(__file__).resolve().parents[2]
+WIND = ROOT / "assets/wind/wind.nc"
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory) -> Path:
+    d = build_world(tmp_path_factory.mktemp("core_world"), TARGETS)
+    for name in ("counter", "wide_area_search"):
+        text = (ROOT / f"assets/missions/{name}.toml").read_text()
+        text = text.replace('"../', f'"{ROOT}/assets/')
+        text = re.sub(r'\npattern = "\w+"', '\npattern = "serpentine"\narea_m = [250.0, -700.0, '
+                      '700.0, 100.0]', text, count=1)
+        if name == "counter":  # batteries that send free MAVs home within the run
+            text = text.replace("endurance_s = 1200.0", "endurance_s = 150.0")
+        (d / f"{name}.toml").write_text(text)
+    return d
+
+
+def fly(world: Path, mission: str, seconds: float, wind: Path | None, core: bool):
+    loop = prepare(world / f"{mission}.toml", world / "city.glb", world / "roads.geojson", wind,
+                   world / "targets.geojson", 2, seconds)
+    assert loop._core is not None
+    taken = [0]
+    if core:
+        call = loop._core.call
+
+        def counted(*args):
+            ret = call(*args)
+            taken[0] += int(loop._core.io[cq.IO_STEPS])
+            return ret
+        loop._core.call = counted
+    else:
+        loop._core = None
+    loop.run()
+    return loop, taken[0]
+
+
+@pytest.mark.parametrize("mission, seconds, wind, events", [
+    ("counter", 220.0, WIND, {"designated", "released", "look", "recovery_started"}),
+    ("wide_area_search", 260.0, None, {"designated", "attacked_reported"}),
+])
+def test_core_gives_the_python_run(world, mission, seconds, wind, events):
+    fast, taken = fly(world, mission, seconds, wind, core=True)
+    slow, _ = fly(world, mission, seconds, wind, core=False)
+    assert events <= {e["type"] for e in fast.events}  # the behaviours the core hands back
+    assert taken > 0.5 * len(fast.log)  # most steps were the core's
+    same_run(fast, slow)
+
+
+def test_no_core_for_a_wind_it_cannot_sample(world):
+    loop = prepare(world / "counter.toml", world / "city.glb", world / "roads.geojson", None,
+                   world / "targets.geojson", 2, 5.0)
+    assert loop._core is not None
+    loop.set_wind(lambda t, p: 0.0 * p + 1.0)  # any callable: Python steps it
+    assert loop._core is None
