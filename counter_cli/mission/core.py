@@ -32,6 +32,7 @@ Python handled the step's messages, at ``ENTRY_GUIDE`` after Python planned.
 from __future__ import annotations
 
 import math
+import operator
 
 import numba
 import numpy as np
@@ -240,28 +241,44 @@ class QuietCore:
         self.rec_on = np.zeros(n, dtype=np.bool_)
         self.home_xy = np.ascontiguousarray(loop._home, dtype=np.float64)
         self.speed_m_s = np.array([a.spec.speed_m_s for a in loop.agents], dtype=np.float64)
+        self.flying = np.zeros(n, dtype=np.bool_)
+        self._held: tuple | None = None
+        self._args: tuple = ()
 
     def call(self, entry: int, max_steps: int, msg_step: int, timed_step: int,
              t_step: np.ndarray, sim_t0: float) -> int:
         """One :func:`run_steps` call on the loop's current arrays; returns its code (the
         counts are in :attr:`io`)."""
         lp = self.loop
-        sim = lp.sim
         io = self.io
         io[IO_ENTRY] = entry
         io[IO_MAX] = max_steps
         io[IO_MSG_STEP] = msg_step
         io[IO_TIMED_STEP] = timed_step
         io[IO_K0] = lp.log.reserve(max_steps)
-        cmd = lp.commands
+        np.equal(lp.phase, FLYING, out=self.flying)
+        return run_steps(self.io, self.fio, t_step, sim_t0, *self._arguments())
+
+    def _arguments(self) -> tuple:
+        """The arguments after ``sim_t0``, gathered again only when one of the loop's arrays
+        they hold was replaced (the loop and the simulation update them in place)."""
+        lp = self.loop
+        sim = lp.sim
         forces = sim.forces
         tg = lp._team_guidance
+        b = lp.log.buffers
+        held = (sim.y, forces.deflection_rad, forces.thrust_N, sim.surface_cmd,
+                sim.throttle_cmd, sim.integ, sim.crashed, sim.crash_time_s, sim.active,
+                lp.commands, lp.phase, lp.prev_pos, lp.prev_vel, lp.beliefs.state, lp.atr_best,
+                tg.packed()[0], tg._legs, b["time"])
+        if self._held is not None and all(map(operator.is_, held, self._held)):
+            return self._args
+        cmd = lp.commands
         wp, wp_start = tg.packed()
         leg, cyclic, done = tg.leg_arrays()
-        b = lp.log.buffers
-        ground = lp.beliefs.of("ground")
-        return run_steps(
-            io, self.fio, t_step, sim_t0, lp.substeps, sim.dt,
+        self._held = held
+        self._args = (
+            lp.substeps, sim.dt,
             sim.y, forces.deflection_rad, forces.thrust_N, sim.surface_cmd, sim.throttle_cmd,
             sim.integ, sim.crashed, sim.crash_time_s, sim.active, sim.kind,
             cmd.alt_m, cmd.course_rad, cmd.airspeed_m_s, cmd.sideslip_rad,
@@ -269,10 +286,12 @@ class QuietCore:
             *self._wind,
             lp.phase, lp._carrier, lp.prev_pos, lp.prev_vel, lp._t_launch, lp._endurance,
             FLYING, STOWED, *lp._scene, *lp._seg_scratch, lp._why,
-            lp.phase == FLYING, lp.beliefs.state, *self._static_sense,
+            self.flying, lp.beliefs.state, *self._static_sense,
             self.prox_xy, self.prox_r, self.rec_on, self.home_xy, self.speed_m_s,
             wp, wp_start, leg, cyclic, done, tg.gains, lp._alt_default,
-            lp._t_landed, lp.footprints, lp.sensor_on, ground, lp.atr_best, lp._euler_scratch,
+            lp._t_landed, lp.footprints, lp.sensor_on, lp.beliefs.of("ground"), lp.atr_best,
+            lp._euler_scratch,
             b["time"], b["x_m"], b["y_m"], b["z_m"], b["roll_deg"], b["pitch_deg"],
             b["heading_deg"], b["airspeed_mps"], b["battery_frac"], b["phase"], b["sensor_on"],
             b["footprint_xy_m"], b["target_state"], b["target_atr"])
+        return self._args

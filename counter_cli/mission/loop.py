@@ -456,7 +456,7 @@ class MissionLoop:
         stage = S_DYN
         core = self._core
         while True:
-            if core is not None and stage in _CORE_ENTRY and self._core_ready():
+            if core is not None and stage in _CORE_ENTRY and self._core_ready(stage == S_SENSE):
                 entry = _CORE_ENTRY[stage]
                 n, msg_step, timed_step = self._horizon(entry, max_steps - done)
                 ret = core.call(entry, n, msg_step, timed_step, self._t_ahead, self.sim.t)
@@ -560,12 +560,18 @@ class MissionLoop:
         if io[cq.IO_LEGS]:
             self._team_guidance.write_back(self._core_routes)
 
-    def _core_ready(self) -> bool:
+    def _core_ready(self, after_messages: bool) -> bool:
         """Whether the core may take over here: no plan is called for by what changed, every
         flying vehicle has a route, its task still needed and not waiting on a finished
         route. Fills the core's behaviour trips (attack aims, recovery points and battery
-        tests) and packs the routes for its guidance."""
-        if self._plan_key() != self._planned_on:
+        tests) and packs the routes for its guidance.
+
+        The plan key is compared only ``after_messages`` (handled this step, before its
+        planning stage): at the other entries the step's planning stage has just settled it
+        (planned or found it unchanged), and neither guidance, the log nor the core's steps
+        change it."""
+        if (after_messages or self._planned_on is None) and \
+                self._plan_key() != self._planned_on:
             return False
         core = self._core
         prox_r = core.prox_r
@@ -1393,10 +1399,14 @@ class MissionLoop:
             self.send(a, "ground", "status", payload)
 
     def _status_payload(self, a: Agent) -> dict[str, Any]:
-        y = self.sim.y[a.row]
+        y = self.sim.y
+        r = a.row
         t = a.task
-        return {"pos": [round(v, 3) for v in y[:3].tolist()],
-                "course_deg": round(float(np.degrees(np.arctan2(y[3], y[4]))), 3),
+        # math on floats: the same bits as numpy's degrees(arctan2) of the row, cheaper
+        course = math.degrees(math.atan2(float(y[r, 3]), float(y[r, 4])))
+        return {"pos": [round(float(y[r, 0]), 3), round(float(y[r, 1]), 3),
+                        round(float(y[r, 2]), 3)],
+                "course_deg": round(course, 3),
                 "task": None if t is None else self.targets.ids[t.target],
                 "kind": ("recover" if a.returning else None) if t is None else t.kind,
                 "claim_s": None if t is None or not math.isfinite(t.claim_s)
@@ -1496,6 +1506,8 @@ class MissionLoop:
                     continue
                 eta[i, k] = self._eta(pos, course, v.spec, j, self._target_estimate(p, j),
                                       self._heading_estimate(p, j), kind)
+        if m.assignment != "auction" and not np.isfinite(eta).any():
+            return  # no candidate can take any task: both solvers assign nothing
         value = np.array([self._task_value(j, kind) for j, kind in tasks])
         if m.assignment == "optimal":
             assign = asg.optimal(asg.benefits(eta, value, m.planning.value_time_s))
