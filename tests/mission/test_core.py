@@ -69,3 +69,32 @@ def test_no_core_for_a_wind_it_cannot_sample(world):
     assert loop._core is not None
     loop.set_wind(lambda t, p: 0.0 * p + 1.0)  # any callable: Python steps it
     assert loop._core is None
+
+
+def test_message_kinds(world):
+    """Which queued messages stop the core: a status that changes nothing waits or is a
+    no-op; one that tells a planner of a new task, and every other type, stops it."""
+    from counter_cli.mission.comms import DELIVERED, Message
+    from counter_cli.mission.loop import _MSG_DEFER, _MSG_NOOP, _MSG_NOW
+
+    loop, _ = fly(world, "counter", 40.0, None, core=True)
+    suav = next(a for a in loop.agents if a.has("plan"))
+    mav = next(a for a in loop.agents if a.row in suav.known)
+    held = suav.known[mav.row]
+    task = None if held[2] < 0 else loop.targets.ids[held[2]]
+
+    def status(dst, task, kind, src=mav.id):
+        return Message(1, "status", src, dst, 0.0, 0.1, DELIVERED,
+                       payload={"pos": [0.0, 0.0, 70.0], "course_deg": 0.0, "task": task,
+                                "kind": kind, "claim_s": None})
+
+    other = next(t for t in loop.targets.ids if t != task)
+    assert loop._message_kind(status("ground", task, held[3])) == _MSG_NOOP
+    assert loop._message_kind(status(suav.id, task, held[3])) == _MSG_DEFER
+    assert loop._message_kind(status(suav.id, other, "identify")) == _MSG_NOW
+    unknown = next(a for a in loop.agents if a is not suav and a.row not in suav.known)
+    assert loop._message_kind(status(suav.id, None, None, src=unknown.id)) == _MSG_NOW
+    ack = Message(2, "ack", "ground", suav.id, 0.0, 0.1, DELIVERED, payload={"target": other})
+    assert loop._message_kind(ack) == _MSG_NOW
+    loop.comms.alive.discard(suav.id)
+    assert loop._message_kind(status(suav.id, other, "identify")) == _MSG_NOOP
