@@ -17,7 +17,7 @@ import numpy as np
 _S = math.sqrt(0.5)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _attitudes(y, q_ned, euler_deg):
     for i in range(y.shape[0]):
         qw, qx, qy, qz = y[i, 6], y[i, 7], y[i, 8], y[i, 9]

@@ -65,14 +65,14 @@ class SenseState:
          self.taken_ident, self.q_ned, self.euler_deg) = views
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _unpack_state(sf, si, sb, lay):
     return (_v2(sb, lay, 0), _v2(sb, lay, 1), _v1(sb, lay, 2), _v1(sf, lay, 3), _v1(sf, lay, 4),
             _v3(sf, lay, 5), _v1(sb, lay, 6), _v2(sb, lay, 7), _v2(sb, lay, 8), _v2(sb, lay, 9),
             _v2(sf, lay, 10), _v2(sf, lay, 11))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _decide(flying, searcher, looker, belief, on, corners, pairs, prev_visible, prev_ident,
             has_prev, footprints, sensor_on, detect, taken, taken_ident):
     """Footprints for the log, designations and looks from this step's pairs; updates the
@@ -83,19 +83,21 @@ def _decide(flying, searcher, looker, belief, on, corners, pairs, prev_visible, 
     targets it holds detected (or designates this step); the loop ignores the others, and a
     vehicle's own belief changes only by its own designations and looks."""
     n, m = pairs.shape[1], pairs.shape[2]
+    visible, can_detect, can_ident = pairs[VISIBLE], pairs[CAN_DETECT], pairs[CAN_IDENT]
     todo = 0
     for i in range(n):
         sensor_on[i] = on[i]  # False for rows not flying
         for k in range(4):
             for c in range(2):
                 footprints[i, k, c] = corners[i, k, c] if on[i] else np.nan
-        detect[i] = False
-        taken[i] = False
+        for j in range(m):
+            detect[i, j] = False
+            taken[i, j] = False
         if not flying[i]:
             continue
         if searcher[i]:
             for j in range(m):
-                d = pairs[VISIBLE, i, j] and pairs[CAN_DETECT, i, j] and belief[i, j] == 0
+                d = visible[i, j] and can_detect[i, j] and belief[i, j] == 0
                 detect[i, j] = d
                 todo += d
         if looker[i]:
@@ -105,13 +107,13 @@ def _decide(flying, searcher, looker, belief, on, corners, pairs, prev_visible, 
                     any_prev = any_prev or prev_visible[i, j]
             for j in range(m):
                 if any_prev:
-                    t = (prev_visible[i, j] and not pairs[VISIBLE, i, j]
+                    t = (prev_visible[i, j] and not visible[i, j]
                          and (belief[i, j] != 0 or detect[i, j]))
                     taken[i, j] = t
                     taken_ident[i, j] = prev_ident[i, j]
                     todo += t
-                prev_visible[i, j] = pairs[VISIBLE, i, j]
-                prev_ident[i, j] = pairs[CAN_IDENT, i, j]
+                prev_visible[i, j] = visible[i, j]
+                prev_ident[i, j] = can_ident[i, j]
             has_prev[i] = True
     return todo
 

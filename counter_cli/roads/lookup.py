@@ -175,6 +175,48 @@ def _member(px, py, sx, sy, inside, e0, e1, ax, ay, bx, by, side_s):
     return inside
 
 
+@njit(cache=True, inline="always")
+def _query_point(
+    px, py, x0, y0, inv, nx, ny, raster, cell_slot, slot_road, slot_inside, slot_edge,
+    ax, ay, bx, by, side_s, sample_x, sample_y,
+):  # fmt: skip
+    """The road of one point (``inv = 1 / cell``), as :func:`_query` answers it."""
+    fx = (px - x0) * inv
+    fy = (py - y0) * inv
+    if not (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny):  # also rejects NaN
+        return -1
+    i = min(int(fx), nx - 1)
+    j = min(int(fy), ny - 1)
+    c = j * nx + i
+    best = raster[c]
+    s0 = cell_slot[c]
+    s1 = cell_slot[c + 1]
+    if s0 != s1:
+        sx = sample_x[c]
+        sy = sample_y[c]
+        for s in range(s0, s1):
+            r = slot_road[s]
+            if best >= 0 and r > best:
+                break  # slots are sorted by road, and a lower road already holds p
+            if _member(
+                px,
+                py,
+                sx,
+                sy,
+                slot_inside[s],
+                slot_edge[s],
+                slot_edge[s + 1],
+                ax,
+                ay,
+                bx,
+                by,
+                side_s,
+            ):
+                best = r
+                break
+    return best
+
+
 @njit(cache=True)
 def _query(
     xs, ys, x0, y0, cell, nx, ny, raster, cell_slot, slot_road, slot_inside, slot_edge,
@@ -182,43 +224,10 @@ def _query(
 ):  # fmt: skip
     inv = 1.0 / cell
     for k in range(xs.shape[0]):
-        px = xs[k]
-        py = ys[k]
-        fx = (px - x0) * inv
-        fy = (py - y0) * inv
-        if not (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny):  # also rejects NaN
-            out[k] = -1
-            continue
-        i = min(int(fx), nx - 1)
-        j = min(int(fy), ny - 1)
-        c = j * nx + i
-        best = raster[c]
-        s0 = cell_slot[c]
-        s1 = cell_slot[c + 1]
-        if s0 != s1:
-            sx = sample_x[c]
-            sy = sample_y[c]
-            for s in range(s0, s1):
-                r = slot_road[s]
-                if best >= 0 and r > best:
-                    break  # slots are sorted by road, and a lower road already holds p
-                if _member(
-                    px,
-                    py,
-                    sx,
-                    sy,
-                    slot_inside[s],
-                    slot_edge[s],
-                    slot_edge[s + 1],
-                    ax,
-                    ay,
-                    bx,
-                    by,
-                    side_s,
-                ):
-                    best = r
-                    break
-        out[k] = best
+        out[k] = _query_point(
+            xs[k], ys[k], x0, y0, inv, nx, ny, raster, cell_slot, slot_road, slot_inside,
+            slot_edge, ax, ay, bx, by, side_s, sample_x, sample_y,
+        )  # fmt: skip
 
 
 # --- build -----------------------------------------------------------------------------------

@@ -80,32 +80,39 @@ def _rotate(w, x, y, z, v0, v1, v2):
             v2 + w * t2 + (x * t1 - y * t0))
 
 
+@numba.njit(cache=True, inline="always")
+def _trapezoid_row(i, pos, q, offset_b, stabilized, dirs_b, max_range, on, corners, hit, cam):
+    """Row i of :func:`_trapezoid_kernel` (compiled into callers that work row by row)."""
+    w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+    # Camera position: the body-FRD mount offset rotated to NED, then NED -> ENU.
+    n_, e_, d_ = _rotate(w, x, y, z, offset_b[0], offset_b[1], offset_b[2])
+    cx, cy, cz = pos[i, 0] + e_, pos[i, 1] + n_, pos[i, 2] - d_
+    cam[i, 0], cam[i, 1], cam[i, 2] = cx, cy, cz
+    if stabilized:  # a level-holding gimbal: the rays turn with the heading only
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        w, x, y, z = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
+    for k in range(dirs_b.shape[0]):
+        n_, e_, d_ = _rotate(w, x, y, z, dirs_b[k, 0], dirs_b[k, 1], dirs_b[k, 2])
+        norm = math.sqrt(e_ * e_ + n_ * n_ + d_ * d_)
+        de, dn, du = e_ / norm, n_ / norm, -d_ / norm
+        down = -du
+        t = cz / down if down > 0.0 else math.inf
+        ok = t <= max_range and t >= 0.0
+        if not ok:
+            t = max_range
+        hit[i, k] = ok
+        corners[i, k, 0] = cx + t * de
+        corners[i, k, 1] = cy + t * dn
+    on[i] = on[i] and cz > 0.0
+
+
 @numba.njit(cache=True)
 def _trapezoid_kernel(pos, q, offset_b, stabilized, dirs_b, max_range, on, corners, hit, cam):
     """Camera positions, the four corner rays' ground points and the on flags, per vehicle:
     camera.camera_pose then camera.ground_points in one loop (the same arithmetic)."""
     for i in range(pos.shape[0]):
-        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        # Camera position: the body-FRD mount offset rotated to NED, then NED -> ENU.
-        n_, e_, d_ = _rotate(w, x, y, z, offset_b[0], offset_b[1], offset_b[2])
-        cx, cy, cz = pos[i, 0] + e_, pos[i, 1] + n_, pos[i, 2] - d_
-        cam[i, 0], cam[i, 1], cam[i, 2] = cx, cy, cz
-        if stabilized:  # a level-holding gimbal: the rays turn with the heading only
-            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-            w, x, y, z = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
-        for k in range(dirs_b.shape[0]):
-            n_, e_, d_ = _rotate(w, x, y, z, dirs_b[k, 0], dirs_b[k, 1], dirs_b[k, 2])
-            norm = math.sqrt(e_ * e_ + n_ * n_ + d_ * d_)
-            de, dn, du = e_ / norm, n_ / norm, -d_ / norm
-            down = -du
-            t = cz / down if down > 0.0 else math.inf
-            ok = t <= max_range and t >= 0.0
-            if not ok:
-                t = max_range
-            hit[i, k] = ok
-            corners[i, k, 0] = cx + t * de
-            corners[i, k, 1] = cy + t * dn
-        on[i] = on[i] and cz > 0.0
+        _trapezoid_row(i, pos, q, offset_b, stabilized, dirs_b, max_range, on, corners, hit,
+                       cam)
 
 
 @numba.njit(cache=True)

@@ -125,6 +125,19 @@ def _row_span(ox, oy, dx, dy, x0, y0, cell, j, i0, i1, margin):
 
 @numba.njit(cache=True)
 def _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, tol, out):
+    """``out[r]``: a building crosses the segment ``org[r] -> end[r]`` ((p, 3) each)."""
+    stamp = np.full(box.shape[0], -1, np.int64)
+    _segments_blocked_stamped(org, end, tri, box, start, grid, cell_start, cell_items, tol, out,
+                              stamp, 0)
+
+
+@numba.njit(cache=True)
+def _segments_blocked_stamped(org, end, tri, box, start, grid, cell_start, cell_items, tol,
+                              out, stamp, base):
+    """:func:`_segments_blocked` with the caller's stamps ``stamp (b,)`` int64: segment r
+    marks the buildings it has tested with ``base + r``. Every mark already in ``stamp`` must
+    be below ``base``; a caller that calls again with ``base`` past the segments of its last
+    call reuses one array without clearing it (no allocation per call)."""
     # grid = (x0, y0, cell, nx, ny): buildings listed under every cell their box covers. A
     # segment visits the cells it passes through (grown by a margin, row by row), each
     # building once (stamp): every building whose box it meets is listed in one of them, so
@@ -132,8 +145,8 @@ def _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, t
     # far fewer cells for long diagonal segments (radio links across the city).
     x0, y0, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
-    stamp = np.full(box.shape[0], -1, np.int64)
     for r in range(org.shape[0]):
+        mark = base + r
         ox, oy, oz = org[r, 0], org[r, 1], org[r, 2]
         dx, dy, dz = end[r, 0] - ox, end[r, 1] - oy, end[r, 2] - oz
         length = np.sqrt(dx * dx + dy * dy + dz * dz)
@@ -156,9 +169,9 @@ def _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, t
                 c = j * nx + i
                 for s in range(cell_start[c], cell_start[c + 1]):
                     b = cell_items[s]
-                    if stamp[b] == r:
+                    if stamp[b] == mark:
                         continue
-                    stamp[b] = r
+                    stamp[b] = mark
                     if _hits_building(ox, oy, oz, dx, dy, dz, t_lo, t_hi, tri, box, start, b):
                         blocked = True
                         break
@@ -169,29 +182,31 @@ def _segments_blocked(org, end, tri, box, start, grid, cell_start, cell_items, t
         out[r] = blocked
 
 
+@numba.njit(cache=True, inline="always")
+def _above_roof(ox, oy, oz, ex, ey, ez, grid, cell_top):
+    """One segment of :func:`_above_roofs`: ``o -> e`` clears every roof near it."""
+    x0, y0, cell = grid[0], grid[1], grid[2]
+    nx, ny = int(grid[3]), int(grid[4])
+    zmin = min(oz, ez)
+    i0 = max(int(np.floor((min(ox, ex) - x0) / cell)), 0)
+    i1 = min(int(np.floor((max(ox, ex) - x0) / cell)), nx - 1)
+    j0 = max(int(np.floor((min(oy, ey) - y0) / cell)), 0)
+    j1 = min(int(np.floor((max(oy, ey) - y0) / cell)), ny - 1)
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            if cell_top[j * nx + i] >= zmin:
+                return False
+    return True
+
+
 @numba.njit(cache=True)
 def _above_roofs(org, end, grid, cell_top, out):
     # out[r] = True when the whole segment is higher than every building whose box shares a
     # grid cell with the segment's x-y bounding box: no building can be in the way. Segments
     # leaving the grid are above nothing there, so only the cells inside count.
-    x0, y0, cell = grid[0], grid[1], grid[2]
-    nx, ny = int(grid[3]), int(grid[4])
     for r in range(org.shape[0]):
-        ox, oy, ex, ey = org[r, 0], org[r, 1], end[r, 0], end[r, 1]
-        zmin = min(org[r, 2], end[r, 2])
-        i0 = max(int(np.floor((min(ox, ex) - x0) / cell)), 0)
-        i1 = min(int(np.floor((max(ox, ex) - x0) / cell)), nx - 1)
-        j0 = max(int(np.floor((min(oy, ey) - y0) / cell)), 0)
-        j1 = min(int(np.floor((max(oy, ey) - y0) / cell)), ny - 1)
-        clear = True
-        for j in range(j0, j1 + 1):
-            for i in range(i0, i1 + 1):
-                if cell_top[j * nx + i] >= zmin:
-                    clear = False
-                    break
-            if not clear:
-                break
-        out[r] = clear
+        out[r] = _above_roof(org[r, 0], org[r, 1], org[r, 2], end[r, 0], end[r, 1], end[r, 2],
+                             grid, cell_top)
 
 
 @numba.njit(cache=True)

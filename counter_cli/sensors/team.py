@@ -27,11 +27,15 @@ from collections.abc import Sequence
 
 import numba
 import numpy as np
+from numba.core import cgutils, types
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
-from counter_cli.roads.lookup import RoadIndex, _query
-from counter_cli.sensors._kernels import _in_polygons, _roll_within
-from counter_cli.sensors.footprint_trapezoid import _camera_rays, _trapezoid_kernel
-from counter_cli.sensors.los import LineOfSight, _above_roofs, _segments_blocked
+from counter_cli.roads.lookup import RoadIndex, _query_point
+from counter_cli.sensors._kernels import _in_polygon_row, _roll_ok
+from counter_cli.sensors.footprint_trapezoid import _camera_rays, _trapezoid_row
+from counter_cli.sensors.los import LineOfSight, _above_roof, _segments_blocked_stamped
 from counter_cli.sensors.model import Sensor
 from counter_cli.sensors.resolution import critical_dimension_m, ifov_rad
 
@@ -77,111 +81,125 @@ def pack(arrays: Sequence) -> tuple[tuple[np.ndarray, ...], list[np.ndarray]]:
     return (*packs, layout), views
 
 
+@intrinsic
+def _view(typingctx, p, start, shape):
+    """``p[start:start + prod(shape)].reshape(shape)`` of a C-contiguous 1-d pack ``p``,
+    without the bounds and size checks (a layout from :func:`pack` fits its packs): a slice
+    and a reshape cost tens of nanoseconds each, and the sensing step takes some fifty views.
+    The view holds a reference to the pack, as a slice would."""
+    if not (isinstance(p, types.Array) and p.ndim == 1 and p.layout == "C"
+            and isinstance(start, types.Integer) and isinstance(shape, types.UniTuple)
+            and isinstance(shape.dtype, types.Integer)):
+        return None
+    out_t = types.Array(p.dtype, shape.count, "C")
+
+    def codegen(context, builder, sig, args):
+        pack_a = make_array(p)(context, builder, args[0])
+        dims = cgutils.unpack_tuple(builder, args[2])
+        dims = [context.cast(builder, d, shape.dtype, types.intp) for d in dims]
+        itemsize = context.get_constant(types.intp,
+                                        context.get_abi_sizeof(context.get_data_type(p.dtype)))
+        strides = [itemsize]
+        for d in reversed(dims[1:]):
+            strides.insert(0, builder.mul(strides[0], d))
+        first = context.cast(builder, args[1], start, types.intp)
+        view = make_array(out_t)(context, builder)
+        populate_array(view, data=builder.gep(pack_a.data, [first]), shape=dims,
+                       strides=strides, itemsize=itemsize, meminfo=pack_a.meminfo,
+                       parent=pack_a.parent)
+        return impl_ret_borrowed(context, builder, out_t, view._getvalue())
+
+    return out_t(p, start, shape), codegen
+
+
 @numba.njit(cache=True, inline="always")
 def _v1(p, lay, k):
-    return p[lay[k, 1]:lay[k, 1] + lay[k, 2]]
+    return _view(p, lay[k, 1], (lay[k, 2],))
 
 
 @numba.njit(cache=True, inline="always")
 def _v2(p, lay, k):
-    s = lay[k, 1]
-    return p[s:s + lay[k, 2] * lay[k, 3]].reshape((lay[k, 2], lay[k, 3]))
+    return _view(p, lay[k, 1], (lay[k, 2], lay[k, 3]))
 
 
 @numba.njit(cache=True, inline="always")
 def _v3(p, lay, k):
-    s = lay[k, 1]
-    return p[s:s + lay[k, 2] * lay[k, 3] * lay[k, 4]].reshape((lay[k, 2], lay[k, 3],
-                                                                 lay[k, 4]))
+    return _view(p, lay[k, 1], (lay[k, 2], lay[k, 3], lay[k, 4]))
 
 
-@numba.njit(cache=True)
-def _footprint_row(i, pos, q_ned, prm, dirs, on, corners, hit, cam):
-    """Row i's roll limit and trapezoid (the batch kernels on a one-row slice: the same
-    arithmetic as a batch, rows being independent)."""
-    _roll_within(q_ned[i:i + 1], prm[i, P_ROLL], on[i:i + 1])
-    _trapezoid_kernel(pos[i:i + 1], q_ned[i:i + 1], prm[i, P_OFFSET:P_OFFSET + 3],
-                      prm[i, P_STAB] != 0.0, dirs[i], prm[i, P_RANGE], on[i:i + 1],
-                      corners[i:i + 1], hit[i:i + 1], cam[i:i + 1])
-
-
-@numba.njit(cache=True)
-def _road_rule_row(i, pos, pairs, t_road, road_f, road_i, raster, cell_slot, slot_road,
-                   slot_inside, slot_edge, edges, side_s, samples, xy1, road1):
+@numba.njit(cache=True, inline="always")
+def _road_rule_row(i, pos, inside, road_ok, t_road, road_f, road_i, raster, cell_slot,
+                   slot_road, slot_inside, slot_edge, edges, side_s, samples):
     """ROAD_OK of row i: in the footprint and the target off road or on the vehicle's road
     (:func:`counter_cli.roads.rule.same_road_visible`); the vehicle's road is looked up only
-    when something is in the footprint, as the numpy path does."""
-    m = pairs.shape[2]
-    any_in = False
-    for j in range(m):
-        any_in = any_in or pairs[INSIDE, i, j]
-    if not any_in:
+    when it decides something (a target on a road in the footprint)."""
+    need_road = False
+    for j in range(inside.shape[1]):
+        if inside[i, j]:
+            if t_road[j] == -1:
+                road_ok[i, j] = True
+            else:
+                need_road = True
+    if not need_road:
         return
-    xy1[0, 0] = pos[i, 0]
-    xy1[1, 0] = pos[i, 1]
-    _query(xy1[0], xy1[1], road_f[0], road_f[1], road_f[2], road_i[0], road_i[1], raster,
-           cell_slot, slot_road, slot_inside, slot_edge, edges[0], edges[1], edges[2],
-           edges[3], side_s, samples[0], samples[1], road1)
-    v = road1[0]
+    v = _query_point(pos[i, 0], pos[i, 1], road_f[0], road_f[1], 1.0 / road_f[2], road_i[0],
+                     road_i[1], raster, cell_slot, slot_road, slot_inside, slot_edge, edges[0],
+                     edges[1], edges[2], edges[3], side_s, samples[0], samples[1])
+    for j in range(inside.shape[1]):
+        if inside[i, j] and t_road[j] != -1 and v == t_road[j]:
+            road_ok[i, j] = True
+
+
+@numba.njit(cache=True, inline="always")
+def _segments_of_row(i, prm, px, py, road_ok, visible, cam, has_scene, grid, cell_top, seg_org,
+                     seg_end, seg_pair, k):
+    """Line of sight of row i (a sensor that asks for it), first part: VISIBLE where the
+    cheaper tests allowed, and the segments the roof-height shortcut does not settle appended
+    to ``seg_*`` from index k (:meth:`LineOfSight.visible`). Returns the new count."""
+    m = road_ok.shape[1]
     for j in range(m):
-        pairs[ROAD_OK, i, j] = pairs[INSIDE, i, j] and (t_road[j] == -1 or v == t_road[j])
-
-
-@numba.njit(cache=True)
-def _cast(flying, group, n_groups, prm, px, py, pairs, cam, has_scene, tri, box, tstart,
-          grid, cell_start, cell_items, cell_top, tol, embree_min, seg_org, seg_end, seg_pair,
-          seg_out):
-    """Line of sight for the pairs the cheaper tests allowed, of rows whose sensor asks for it
-    (:meth:`LineOfSight.visible`: the roof-height shortcut, then the compiled segment test).
-    Writes VISIBLE of those rows; returns False (and decides nothing) when a group has
-    ``embree_min`` or more segments past the shortcut."""
-    n, m = pairs.shape[1], pairs.shape[2]
-    p = 0
-    for i in range(n):
-        if not (flying[i] and prm[i, P_LOS] != 0.0):
+        if not road_ok[i, j]:
             continue
-        for j in range(m):
-            if not pairs[ROAD_OK, i, j]:
-                continue
-            pairs[VISIBLE, i, j] = True  # stays so without buildings or when the roofs clear it
-            seg_org[p, 0], seg_org[p, 1], seg_org[p, 2] = cam[i, 0], cam[i, 1], cam[i, 2]
-            seg_end[p, 0], seg_end[p, 1], seg_end[p, 2] = px[j], py[j], prm[i, P_AIM_Z]
-            seg_pair[p] = i * m + j
-            p += 1
-    if p == 0 or not has_scene:
-        return True
-    _above_roofs(seg_org[:p], seg_end[:p], grid, cell_top, seg_out[:p])
-    rest = np.zeros(n_groups, np.int64)
-    k = 0
-    for s in range(p):
-        if not seg_out[s]:
-            rest[group[seg_pair[s] // m]] += 1
-            seg_org[k] = seg_org[s]
-            seg_end[k] = seg_end[s]
-            seg_pair[k] = seg_pair[s]
-            k += 1
-    if k == 0:
-        return True
+        visible[i, j] = True  # stays so without buildings or when the roofs clear it
+        if not has_scene:
+            continue
+        if _above_roof(cam[i, 0], cam[i, 1], cam[i, 2], px[j], py[j], prm[i, P_AIM_Z], grid,
+                       cell_top):
+            continue
+        seg_org[k, 0], seg_org[k, 1], seg_org[k, 2] = cam[i, 0], cam[i, 1], cam[i, 2]
+        seg_end[k, 0], seg_end[k, 1], seg_end[k, 2] = px[j], py[j], prm[i, P_AIM_Z]
+        seg_pair[k] = i * m + j
+        k += 1
+    return k
+
+
+@numba.njit(cache=True, inline="always")
+def _group_batch(group, n_groups, seg_pair, k, m, embree_min):
+    """Whether a sensor group has ``embree_min`` or more of the k segments to cast (the
+    numpy path would send its batch to Embree)."""
+    if k < embree_min:  # no group can have that many
+        return False
     for g in range(n_groups):
-        if rest[g] >= embree_min:
-            return False
-    _segments_blocked(seg_org[:k], seg_end[:k], tri, box, tstart, grid, cell_start, cell_items,
-                      tol, seg_out[:k])
-    for s in range(k):
-        if seg_out[s]:
-            pairs[VISIBLE, seg_pair[s] // m, seg_pair[s] % m] = False
-    return True
+        count = 0
+        for s in range(k):
+            count += group[seg_pair[s] // m] == g
+        if count >= embree_min:
+            return True
+    return False
 
 
-@numba.njit(cache=True)
-def _grade_row(i, prm, crit, px, py, pairs, cam):
+@numba.njit(cache=True, inline="always")
+def _grade_row(i, prm, crit, px, py, visible, can_detect, can_ident, cam):
     """Cycles on target for row i's visible pairs, against the two Johnson thresholds
     (:func:`~counter_cli.sensors.resolution.resolution_grades`, in numpy's order of
-    operations: the range as ``sqrt((dx^2 + dy^2) + dz^2)``, then ``0.5 * crit / (r * ifov)``)."""
+    operations: the range as ``sqrt((dx^2 + dy^2) + dz^2)``, then ``0.5 * crit / (r * ifov)``).
+    Returns the number of visible pairs."""
     ifov = prm[i, P_IFOV]
-    for j in range(pairs.shape[2]):
-        if not pairs[VISIBLE, i, j]:
+    seen = 0
+    for j in range(visible.shape[1]):
+        if not visible[i, j]:
             continue
+        seen += 1
         dx = cam[i, 0] - px[j]
         dy = cam[i, 1] - py[j]
         dz = cam[i, 2] - prm[i, P_AIM_Z]
@@ -189,13 +207,14 @@ def _grade_row(i, prm, crit, px, py, pairs, cam):
         if not r >= 1e-9 and r == r:  # np.maximum(r, 1e-9), NaN kept
             r = 1e-9
         cyc = 0.5 * crit[i, j] / (r * ifov)
-        pairs[CAN_DETECT, i, j] = cyc >= prm[i, P_DET]
-        pairs[CAN_IDENT, i, j] = cyc >= prm[i, P_IDENT]
+        can_detect[i, j] = cyc >= prm[i, P_DET]
+        can_ident[i, j] = cyc >= prm[i, P_IDENT]
+    return seen
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _unpack_team(fp, ip, bp, lay):
-    """The team's tables and buffers from their packs (slot order: ``_TEAM_SLOTS``)."""
+    """The team's tables and buffers from their packs (in the order TeamSensing packs them)."""
     return (_v1(ip, lay, 0), ip[lay[1, 1]], _v2(fp, lay, 2), _v3(fp, lay, 3), _v2(fp, lay, 4),
             _v1(fp, lay, 5), _v1(fp, lay, 6),
             _v1(ip, lay, 7), _v1(fp, lay, 8), _v1(ip, lay, 9), _v1(ip, lay, 10),
@@ -206,10 +225,10 @@ def _unpack_team(fp, ip, bp, lay):
             fp[lay[26, 1]], ip[lay[27, 1]],
             _v1(bp, lay, 28), _v3(fp, lay, 29), _v2(bp, lay, 30), _v2(fp, lay, 31),
             _v3(bp, lay, 32), _v2(fp, lay, 33), _v2(fp, lay, 34), _v1(ip, lay, 35),
-            _v1(bp, lay, 36), _v2(fp, lay, 37), _v1(ip, lay, 38))
+            _v1(bp, lay, 36), _v1(ip, lay, 37), _v1(ip, lay, 38))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def team_sense(pos, q_ned, flying, fp, ip, bp, lay):
     """The team's sensing from positions ``pos (n, 3)`` (ENU m) and attitudes ``q_ned (n, 4)``
     (q_ned_from_frd) of the rows where ``flying (n,)``; ``fp, ip, bp, lay`` are
@@ -219,35 +238,51 @@ def team_sense(pos, q_ned, flying, fp, ip, bp, lay):
      t_road, road_f, road_i, raster, cell_slot, slot_road, slot_inside, slot_edge, edges,
      side_s, samples,
      has_scene, tri, box, tstart, grid, cell_start, cell_items, cell_top, tol, embree_min,
-     on, corners, hit, cam, pairs, seg_org, seg_end, seg_pair, seg_out, xy1,
-     road1) = _unpack_team(fp, ip, bp, lay)
+     on, corners, hit, cam, pairs, seg_org, seg_end, seg_pair, seg_out, stamp,
+     mark) = _unpack_team(fp, ip, bp, lay)
     n, m = pairs.shape[1], pairs.shape[2]
     pairs[:] = False
+    inside, road_ok, visible = pairs[INSIDE], pairs[ROAD_OK], pairs[VISIBLE]
+    k = 0  # segments past the roof-height shortcut
     for i in range(n):
         on[i] = False
         if not flying[i]:
             continue
-        _footprint_row(i, pos, q_ned, prm, dirs, on, corners, hit, cam)
-        _in_polygons(corners[i:i + 1], on[i:i + 1], px, py, pairs[INSIDE, i:i + 1])
+        # the roll limit and the trapezoid (the batch kernels' arithmetic, row by row)
+        on[i] = _roll_ok(q_ned[i, 0], q_ned[i, 1], q_ned[i, 2], q_ned[i, 3], prm[i, P_ROLL])
+        _trapezoid_row(i, pos, q_ned, prm[i, P_OFFSET:P_OFFSET + 3], prm[i, P_STAB] != 0.0,
+                       dirs[i], prm[i, P_RANGE], on, corners, hit, cam)
+        if not on[i]:  # sees nothing: the row's pairs stay False
+            continue
+        _in_polygon_row(corners, i, px, py, inside)
         if prm[i, P_ROAD] != 0.0:
-            _road_rule_row(i, pos, pairs, t_road, road_f, road_i, raster, cell_slot,
-                           slot_road, slot_inside, slot_edge, edges, side_s, samples, xy1,
-                           road1)
+            _road_rule_row(i, pos, inside, road_ok, t_road, road_f, road_i, raster, cell_slot,
+                           slot_road, slot_inside, slot_edge, edges, side_s, samples)
         else:
-            pairs[ROAD_OK, i] = pairs[INSIDE, i]
+            for j in range(m):
+                road_ok[i, j] = inside[i, j]
         if prm[i, P_LOS] == 0.0:
-            pairs[VISIBLE, i] = pairs[ROAD_OK, i]
-    if not _cast(flying, group, n_groups, prm, px, py, pairs, cam, has_scene, tri, box,
-                 tstart, grid, cell_start, cell_items, cell_top, tol, embree_min, seg_org,
-                 seg_end, seg_pair, seg_out):
-        return -1
+            for j in range(m):
+                visible[i, j] = road_ok[i, j]
+        else:
+            k = _segments_of_row(i, prm, px, py, road_ok, visible, cam, has_scene, grid,
+                                 cell_top, seg_org, seg_end, seg_pair, k)
+    if k > 0:
+        if _group_batch(group, n_groups, seg_pair, k, m, embree_min):
+            return -1
+        # stamps of this call start past every earlier call's (no clearing)
+        base = mark[0]
+        mark[0] = base + k
+        _segments_blocked_stamped(seg_org[:k], seg_end[:k], tri, box, tstart, grid, cell_start,
+                                  cell_items, tol, seg_out[:k], stamp, base)
+        for s in range(k):
+            if seg_out[s]:
+                visible[seg_pair[s] // m, seg_pair[s] % m] = False
     seen = 0
     for i in range(n):
-        if not flying[i]:
-            continue
-        _grade_row(i, prm, crit, px, py, pairs, cam)
-        for j in range(m):
-            seen += pairs[VISIBLE, i, j]
+        if on[i]:  # (False for rows not flying)
+            seen += _grade_row(i, prm, crit, px, py, visible, pairs[CAN_DETECT],
+                               pairs[CAN_IDENT], cam)
     return seen
 
 
@@ -289,15 +324,19 @@ class TeamSensing:
         self.n_groups = int(groups.max()) + 1 if n else 0
         params, dirs, crit = _row_params(sensors, length_m, width_m, m)
         p = max(n * m, 1)
+        los_args = _los_args(los)
+        # segment staging, and the line-of-sight stamps (one per building) with the next
+        # stamp base (see _segments_blocked_stamped)
         scratch = (np.zeros((p, 3)), np.zeros((p, 3)), np.zeros(p, np.int64),
-                   np.zeros(p, np.bool_), np.zeros((2, 1)), np.zeros(1, np.int64))
+                   np.zeros(p, np.bool_), np.full(len(los_args[2]), -1, np.int64),
+                   np.zeros(1, np.int64))
         buffers = (np.zeros(n, dtype=np.bool_), np.full((n, 4, 2), np.nan),
                    np.zeros((n, 4), dtype=np.bool_), np.full((n, 3), np.nan),
                    np.zeros((N_PLANES, n, m), dtype=np.bool_))
         # The kernel's arguments (packed once: the buffers are rewritten in place), in the
         # slot order of _unpack_team.
         self.args, views = pack((groups, self.n_groups, params, dirs, crit, self.px, self.py,
-                                 *_road_args(roads, tgt, target_road), *_los_args(los),
+                                 *_road_args(roads, tgt, target_road), *los_args,
                                  *buffers, *scratch))
         self.params, self.dirs, self.crit = views[2:5]
         self.on, self.corners, self.hit, self.camera_enu_m, self.pairs = views[ON:PAIRS + 1]
