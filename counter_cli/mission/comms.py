@@ -17,14 +17,21 @@ time sent and the time it becomes active, from a per-link delay plus a per-type 
 
 Geometry is evaluated at the time of sending (links change slowly against latencies of tenths
 of a second). Every message, delivered or not, is a record in :attr:`Comms.log`.
+
+Cost: the mission loop sends a few messages a second per vehicle, so the Python work per
+message is kept small: per-pair link data (range, latency) looked up once, hop distances in
+plain floats (with the array computation as the referee near the range limit, so every answer
+is the one it gives), and hop and route answers kept between :meth:`Comms.moved` calls.
 """
 
 from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Mapping
+from collections import Counter
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -33,8 +40,15 @@ from counter_cli.mission.mission_file import CommsSpec
 
 DELIVERED, LOST, NO_ROUTE = "delivered", "lost", "no_route"
 
+_F64 = np.dtype(np.float64)
+# Relative margin on the squared range within which the float distance defers to the array
+# computation: the two differ by a few ulp (summation order, fused multiply-add), so outside
+# this margin both give the same answer.
+_RANGE_MARGIN = 1e-9
+_MISSING = object()
 
-@dataclass
+
+@dataclass(slots=True)
 class Message:
     id: int
     type: str
@@ -47,9 +61,10 @@ class Message:
     payload: dict[str, Any] = field(default_factory=dict)
 
     def record(self) -> dict[str, Any]:
+        t_active = self.t_active_s
         return {"id": self.id, "type": self.type, "src": self.src, "dst": self.dst,
                 "via": self.via, "t_sent_s": round(self.t_sent_s, 6),
-                "t_active_s": None if self.t_active_s is None else round(self.t_active_s, 6),
+                "t_active_s": None if t_active is None else round(t_active, 6),
                 "status": self.status, "payload": self.payload}
 
 
@@ -63,7 +78,8 @@ class Comms:
         los: a :class:`~counter_cli.sensors.los.LineOfSight` for ``line_of_sight`` (optional).
 
     The loop updates :attr:`positions` (node -> (3,) ENU m), :attr:`relays` (ids of nodes that
-    relay now) and :attr:`alive` (nodes that can send and receive) each major step.
+    relay now) and :attr:`alive` (nodes that can send and receive) each major step, and then
+    calls :meth:`moved`.
     """
 
     def __init__(self, spec: CommsSpec, kinds: Mapping[str, str], rng: np.random.Generator,
@@ -79,13 +95,18 @@ class Comms:
         self._queue: list[tuple[float, int, Message]] = []
         self._next_id = 1
         self._hops: dict[tuple[str, str], bool] | None = None  # see moved()
-        self._links: dict[tuple[str, str], Any] = {}
+        # (src, dst) -> None (no route) or (relay or None, hops, summed hop latencies s)
+        self._routes: dict[tuple[str, str], tuple[str | None, int, float] | None] | None = None
+        # (a, b) -> (link or None, squared range m^2 surely within, surely beyond, latency s)
+        self._pairs: dict[tuple[str, str], tuple[Any, float, float, float]] = {}
 
     def moved(self) -> None:
-        """Positions or live nodes changed: forget the hop answers given so far, and keep new
-        ones until the next call. Until the first call nothing is kept (every hop_ok looks
-        afresh); the mission loop calls it whenever it moves or revives or ends a node."""
+        """Positions, relays or live nodes changed: forget the hop (and route) answers given so
+        far, and keep new ones until the next call. Until the first call nothing is kept
+        (every hop_ok looks afresh); the mission loop calls it whenever it moves or revives or
+        ends a node."""
         self._hops = {}
+        self._routes = {}
 
     # --- geometry ---------------------------------------------------------------------------
     def hop_ok(self, a: str, b: str) -> bool:
@@ -93,97 +114,198 @@ class Comms:
 
         After :meth:`moved`, answers are kept until its next call: a step sends many
         messages over the same few hops."""
-        if self._hops is None:
+        hops = self._hops
+        if hops is None:
             return self._hop_now(a, b)
-        ok = self._hops.get((a, b))
+        key = (a, b)
+        ok = hops.get(key)
         if ok is None:
-            ok = self._hops[(a, b)] = self._hop_now(a, b)
+            ok = hops[key] = self._hop_now(a, b)
+            if self.los is None:  # range alone is symmetric, bit for bit: b -> a is the same
+                hops[(b, a)] = ok
         return ok
 
     def _hop_now(self, a: str, b: str) -> bool:
-        if a not in self.alive or b not in self.alive:
+        alive = self.alive
+        if a not in alive or b not in alive:
             return False
-        link = self._link(a, b)
+        pair = self._pairs.get((a, b))
+        if pair is None:
+            pair = self._pair(a, b)
+        link = pair[0]
         if link is None:
             return False
         pa, pb = self.positions[a], self.positions[b]
-        d = np.asarray(pa - pb, dtype=np.float64).ravel()
-        # np.linalg.norm of a vector is sqrt(d.dot(d)); the same without its overhead
-        if math.sqrt(float(d.dot(d))) > link.range_m:
-            return False
+        decided = False
+        try:  # (3,) float64 arrays (the loop's): the distance in plain floats
+            if pa.dtype is _F64 and pb.dtype is _F64:
+                ax, ay, az = pa.tolist()
+                bx, by, bz = pb.tolist()
+                dx = ax - bx
+                dy = ay - by
+                dz = az - bz
+                dd = dx * dx + dy * dy + dz * dz
+                if dd > pair[2]:
+                    return False
+                decided = dd < pair[1]
+        except (AttributeError, TypeError, ValueError):
+            decided = False
+        if not decided:  # near the range limit (or other inputs): the array computation
+            d = np.asarray(pa - pb, dtype=np.float64).ravel()
+            # np.linalg.norm of a vector is sqrt(d.dot(d)); the same without its overhead
+            if math.sqrt(float(d.dot(d))) > link.range_m:
+                return False
         if self.los is not None:
             return self.los.segment_visible(pa, pb)
         return True
 
+    def _pair(self, a: str, b: str) -> tuple[Any, float, float, float]:
+        """The link between two nodes' kinds (None: none) with its squared-range bounds and
+        the hop latency, looked up once per node pair."""
+        link = self.spec.link(self.kinds[a], self.kinds[b])
+        if link is None:
+            pair = (None, -math.inf, math.inf, self.spec.default_latency_s)
+        else:
+            r = float(link.range_m)
+            if r >= 0.0:  # sqrt(d.d) > r  <=>  d.d > r*r (outside the margin)
+                lo, hi = r * r * (1.0 - _RANGE_MARGIN), r * r * (1.0 + _RANGE_MARGIN)
+            else:  # (NaN or negative: always the array computation)
+                lo, hi = -math.inf, math.inf
+            pair = (link, lo, hi, link.latency_s)
+        self._pairs[(a, b)] = pair
+        return pair
+
     def _link(self, a: str, b: str):
         """The link between two nodes' kinds (None: none), looked up once per node pair."""
-        key = (a, b)
-        if key not in self._links:
-            self._links[key] = self.spec.link(self.kinds[a], self.kinds[b])
-        return self._links[key]
+        pair = self._pairs.get((a, b))
+        return (pair if pair is not None else self._pair(a, b))[0]
 
     def _latency(self, a: str, b: str) -> float:
-        link = self._link(a, b)
-        return self.spec.default_latency_s if link is None else link.latency_s
+        pair = self._pairs.get((a, b))
+        return (pair if pair is not None else self._pair(a, b))[3]
 
     def route(self, src: str, dst: str) -> list[str] | None:
         """Nodes from src to dst (direct or through one relay), or None."""
-        if self.hop_ok(src, dst):
+        hop_ok = self.hop_ok
+        if hop_ok(src, dst):
             return [src, dst]
         if self.spec.relay:
             for r in self.relays:
-                if r not in (src, dst) and self.hop_ok(src, r) and self.hop_ok(r, dst):
+                if r != src and r != dst and hop_ok(src, r) and hop_ok(r, dst):
                     return [src, r, dst]
         return None
 
+    def _route_info(self, src: str, dst: str) -> tuple[str | None, int, float] | None:
+        """:meth:`route` as (relay or None, number of hops, summed hop latencies s), or None;
+        kept like the hop answers."""
+        routes = self._routes
+        if routes is not None:
+            info = routes.get((src, dst), _MISSING)
+            if info is not _MISSING:
+                return info
+        path = self.route(src, dst)
+        # the hop latencies summed by sum(), as the delivery time has always been computed
+        if path is None:
+            info = None
+        elif len(path) == 2:
+            info = (None, 1, sum([self._latency(src, dst)]))
+        else:
+            via = path[1]
+            info = (via, 2, sum([self._latency(src, via), self._latency(via, dst)]))
+        if routes is not None:
+            routes[(src, dst)] = info
+        return info
+
     def connected(self, node: str, other: str = "ground") -> bool:
-        return self.route(node, other) is not None
+        return self._route_info(node, other) is not None
 
     # --- sending and delivering -----------------------------------------------------------
     def send(self, t_s: float, src: str, dst: str, mtype: str,
-             payload: dict[str, Any] | None = None) -> list[Message]:
+             payload: dict[str, Any] | None = None, *,
+             share_payload: bool = False) -> list[Message]:
         """Send one message (``dst = "all"``: one copy to every other live node, in id
-        order). Returns the messages created (each also in :attr:`log`)."""
+        order). Returns the messages created (each also in :attr:`log`), each with its own
+        (shallow) copy of ``payload``; with ``share_payload`` they hold ``payload`` itself
+        (the caller must not change it afterwards: the log is written at the end)."""
         if dst == "all":
             dsts = sorted(n for n in self.kinds if n != src and n in self.alive)
         else:
-            dsts = [dst]
-        out = []
+            dsts = (dst,)
+        return self._send(float(t_s), src, dsts, mtype, payload, share_payload)
+
+    def send_many(self, t_s: float, src: str, dsts: Iterable[str], mtype: str,
+                  payload: dict[str, Any] | None = None, *,
+                  share_payload: bool = False) -> list[Message]:
+        """``send`` of the same message to each of ``dsts`` in turn (``"all"`` among them
+        expands as in :meth:`send`): the same messages, ids, loss draws and log as those
+        calls, for one call's overhead. With ``share_payload`` every message holds
+        ``payload`` itself instead of a copy (the caller must not change it afterwards)."""
+        flat: list[str] = []
         for d in dsts:
-            msg = Message(self._next_id, mtype, src, d, float(t_s), None, NO_ROUTE,
-                          payload=dict(payload or {}))
-            self._next_id += 1
-            path = self.route(src, d) if src in self.alive else None
-            if path is not None:
-                msg.via = path[1] if len(path) == 3 else None
+            if d == "all":
+                flat.extend(sorted(n for n in self.kinds if n != src and n in self.alive))
+            else:
+                flat.append(d)
+        return self._send(float(t_s), src, flat, mtype, payload, share_payload)
+
+    def _send(self, t_s: float, src: str, dsts: Iterable[str], mtype: str,
+              payload: dict[str, Any] | None, share: bool) -> list[Message]:
+        out: list[Message] = []
+        log = self.log
+        src_alive = src in self.alive
+        route_info = self._route_info
+        rand = self.rng.random
+        loss = self.spec.loss_probability
+        type_lat = self.spec.type_latency_s.get(mtype, 0.0)
+        shared = (payload if payload is not None else {}) if share else None
+        for d in dsts:
+            mid = self._next_id
+            self._next_id = mid + 1
+            info = route_info(src, d) if src_alive else None
+            body = shared if share else dict(payload or {})
+            if info is None:
+                msg = Message(mid, mtype, src, d, t_s, None, NO_ROUTE, None, body)
+            else:
+                via, n_hops, lat = info
                 lost = False
-                for _hop in range(len(path) - 1):
-                    if self.rng.random() < self.spec.loss_probability:
+                for _hop in range(n_hops):  # one draw per hop, lost or not
+                    if rand() < loss:
                         lost = True
                 if lost:
-                    msg.status = LOST
+                    msg = Message(mid, mtype, src, d, t_s, None, LOST, via, body)
                 else:
-                    lat = sum(self._latency(path[k], path[k + 1]) for k in range(len(path) - 1))
-                    lat += self.spec.type_latency_s.get(mtype, 0.0)
-                    msg.t_active_s = float(t_s) + lat
-                    msg.status = DELIVERED
-                    heapq.heappush(self._queue, (msg.t_active_s, msg.id, msg))
-            self.log.append(msg)
+                    t_active = t_s + (lat + type_lat)
+                    msg = Message(mid, mtype, src, d, t_s, t_active, DELIVERED, via, body)
+                    heapq.heappush(self._queue, (t_active, mid, msg))
+            log.append(msg)
             out.append(msg)
         return out
+
+    def next_active_s(self) -> float:
+        """When the next queued message becomes active (s; inf: none queued): :meth:`due`
+        returns nothing before then."""
+        q = self._queue
+        return q[0][0] if q else math.inf
 
     def due(self, t_s: float) -> list[Message]:
         """Messages active by ``t_s`` (in activation order), removed from the queue; messages
         to nodes no longer alive are dropped (they stay "delivered" in the log: they arrived)."""
+        q = self._queue
+        limit = t_s + 1e-9
+        if not q or not q[0][0] <= limit:
+            return []
         out = []
-        while self._queue and self._queue[0][0] <= t_s + 1e-9:
-            _, _, msg = heapq.heappop(self._queue)
-            if msg.dst in self.alive:
+        alive = self.alive
+        while q and q[0][0] <= limit:
+            msg = heapq.heappop(q)[2]
+            if msg.dst in alive:
                 out.append(msg)
         return out
 
     def counts(self) -> dict[str, int]:
         c = {"sent": len(self.log), DELIVERED: 0, LOST: 0, NO_ROUTE: 0}
-        for m in self.log:
-            c[m.status] += 1
+        for status, k in Counter(map(attrgetter("status"), self.log)).items():
+            if status not in c:  # (as indexing the dict would)
+                raise KeyError(status)
+            c[status] += k
         return c

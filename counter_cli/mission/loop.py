@@ -389,7 +389,8 @@ class MissionLoop:
 
     def send(self, src: Agent | str, dst: str, mtype: str, payload: dict) -> None:
         sid = src if isinstance(src, str) else src.id
-        self.comms.send(self.t, sid, dst, mtype, payload)
+        # no copy of the payload: no caller changes one once sent, nor does _handle
+        self.comms.send(self.t, sid, dst, mtype, payload, share_payload=True)
 
     # --- guidance -------------------------------------------------------------------------
     def _guidance(self) -> Commands:
@@ -760,6 +761,7 @@ class MissionLoop:
         self._scene = self.los.tables()
         self._comms_pos = np.zeros((n, 3))  # the radio nodes' positions (rows: vehicles)
         self._comms_nodes: dict[bytes, tuple[list[str], set[str]]] = {}
+        self._comms_key: bytes | None = None
         self._finished_on: tuple[bytes, bytes, bool] | None = None
         self._euler_scratch = np.zeros((n, 3))
         self._planners = [p for p in self.agents if p.has("plan")]
@@ -795,15 +797,19 @@ class MissionLoop:
         # The nodes' positions are rows of one array, copied from the state once a step.
         np.copyto(self._comms_pos, self.sim.y[:, :3])  # c.positions holds its row views
         key = self.phase.tobytes()
-        nodes = self._comms_nodes.get(key)
-        if nodes is None:
-            relays = [a.id for a in self.agents if a.has("relay") and self.phase[a.row] == FLYING]
-            # A stowed vehicle talks to its carrier by wire: it has no radio node of its own.
-            alive = {"ground"} | {a.id for a in self.agents if self.phase[a.row] == FLYING}
-            nodes = self._comms_nodes[key] = (relays, alive)
-        # copies: the loop edits the live set as vehicles end or launch within a step
-        c.relays = list(nodes[0])
-        c.alive = set(nodes[1])
+        if key != self._comms_key:  # the live nodes changed with the phases: fresh copies
+            nodes = self._comms_nodes.get(key)
+            if nodes is None:
+                relays = [a.id for a in self.agents
+                          if a.has("relay") and self.phase[a.row] == FLYING]
+                # A stowed vehicle talks to its carrier by wire: no radio node of its own.
+                alive = {"ground"} | {a.id for a in self.agents if self.phase[a.row] == FLYING}
+                nodes = self._comms_nodes[key] = (relays, alive)
+            # copies: the loop edits the live set as vehicles end or launch (which changes
+            # the phases, so the next update copies afresh)
+            c.relays = list(nodes[0])
+            c.alive = set(nodes[1])
+            self._comms_key = key
         c.moved()
         if self.t + 1e-9 >= self.next_link_s:
             self.next_link_s = self.t + 1.0
@@ -1387,26 +1393,35 @@ class MissionLoop:
             "state": self.machine.states[self.beliefs.of(a.id)[j]]})
 
     def _status(self) -> None:
-        planners = [p for p in self.agents if p.has("plan") and self.phase[p.row] == FLYING]
-        for a in self.agents:
-            if self.phase[a.row] != FLYING:
-                continue
-            payload = self._status_payload(a)
-            for p in planners:
-                if p.id != a.id:
-                    self.send(a, p.id, "status", payload)
-            # the operator's situational picture (relayed by the SUAV when out of reach)
-            self.send(a, "ground", "status", payload)
+        """Every flying vehicle's status to the flying planners and the ground (one payload
+        per vehicle, shared by its copies: nothing changes a payload once sent)."""
+        phase = self.phase.tolist()
+        flying = [a for a in self.agents if phase[a.row] == FLYING]
+        if not flying:
+            return
+        planners = [p.id for p in flying if p.has("plan")]
+        y = self.sim.y
+        rows = [a.row for a in flying]
+        # the round's courses in one call: the same bits as numpy's per-row arctan2
+        courses = np.degrees(np.arctan2(y[rows, 3], y[rows, 4])).tolist()
+        send_many = self.comms.send_many
+        for a, (x, yn, z), course in zip(flying, y[rows, :3].tolist(), courses, strict=True):
+            dsts = [pid for pid in planners if pid != a.id]
+            dsts.append("ground")  # the operator's situational picture (relayed if need be)
+            send_many(self.t, a.id, dsts, "status", self._payload_of(a, x, yn, z, course),
+                      share_payload=True)
 
     def _status_payload(self, a: Agent) -> dict[str, Any]:
         y = self.sim.y
         r = a.row
+        x, yn, z = y[r, :3].tolist()
+        return self._payload_of(a, x, yn, z, float(np.degrees(np.arctan2(y[r, 3], y[r, 4]))))
+
+    def _payload_of(self, a: Agent, x: float, y: float, z: float,
+                    course_deg: float) -> dict[str, Any]:
         t = a.task
-        # math on floats: the same bits as numpy's degrees(arctan2) of the row, cheaper
-        course = math.degrees(math.atan2(float(y[r, 3]), float(y[r, 4])))
-        return {"pos": [round(float(y[r, 0]), 3), round(float(y[r, 1]), 3),
-                        round(float(y[r, 2]), 3)],
-                "course_deg": round(course, 3),
+        return {"pos": [round(x, 3), round(y, 3), round(z, 3)],
+                "course_deg": round(course_deg, 3),
                 "task": None if t is None else self.targets.ids[t.target],
                 "kind": ("recover" if a.returning else None) if t is None else t.kind,
                 "claim_s": None if t is None or not math.isfinite(t.claim_s)

@@ -112,3 +112,117 @@ def test_hop_answers_are_kept_between_moved_calls_only():
     c.moved()
     assert not c.hop_ok("MAV-2", "ground")
     assert c.send(0.0, "MAV-2", "ground", "status", {})[0].via == "SUAV-1"
+
+
+def _reference_hop(c: Comms, a: str, b: str) -> bool:
+    """The hop answer as the array computation gives it (range only: no line of sight)."""
+    link = c.spec.link(c.kinds[a], c.kinds[b])
+    if link is None or a not in c.alive or b not in c.alive:
+        return False
+    d = np.asarray(c.positions[a] - c.positions[b], dtype=np.float64).ravel()
+    return bool(np.sqrt(float(d.dot(d))) <= link.range_m)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_range_limit_answers_are_the_array_computations(dtype):
+    # Points within a few ulp of the 300 m ground-MAV range: where a plain-float distance and
+    # the array's dot product can round to opposite sides of the limit.
+    c = make(spec())
+    ground = c.positions["ground"]
+    rng = np.random.default_rng(7)
+    answers = set()
+    for _ in range(2000):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        c.positions["MAV-2"] = (ground + u * 300.0 * (1 + rng.integers(-3, 4) * 2.2e-16)
+                                ).astype(dtype)
+        ok = c.hop_ok("MAV-2", "ground")
+        assert ok == _reference_hop(c, "MAV-2", "ground")
+        answers.add(ok)
+    assert answers == {True, False}
+    c.positions["MAV-2"] = ground + np.array([0.0, 300.0, 0.0])  # exactly at the limit
+    assert c.hop_ok("MAV-2", "ground")
+    c.positions["MAV-2"] = ground + np.array([0.0, np.nextafter(300.0, 400.0), 0.0])
+    assert not c.hop_ok("MAV-2", "ground")
+
+
+def test_send_many_is_the_sends_in_turn():
+    pl = {"pos": [1.0, 2.0, 3.0], "task": None}
+    one, many = (make(spec(loss_probability=0.3), seed=3) for _ in range(2))
+    for c in (one, many):
+        c.moved()
+    for k in range(50):
+        t = 0.5 * k
+        for d in ("SUAV-1", "ground", "all", "MAV-1"):
+            one.send(t, "MAV-2", d, "status", pl)
+        msgs = many.send_many(t, "MAV-2", ["SUAV-1", "ground", "all", "MAV-1"], "status", pl)
+        assert len(msgs) == 6 and all(m.payload == pl and m.payload is not pl for m in msgs)
+    assert [m.record() for m in many.log] == [m.record() for m in one.log]
+    assert {m.status for m in one.log} >= {"delivered", "lost"}
+    assert [m.id for m in many.due(100.0)] == [m.id for m in one.due(100.0)]
+    assert many.rng.random() == one.rng.random()  # the same draws were taken
+
+
+def test_shared_payloads_are_the_callers_dict():
+    c = make(spec())
+    pl = {"target": "T01"}
+    shared = c.send_many(0.0, "SUAV-1", ["MAV-1", "MAV-2"], "task", pl, share_payload=True)
+    assert all(m.payload is pl for m in shared)
+    assert c.send(0.0, "SUAV-1", "all", "task", pl, share_payload=True)[0].payload is pl
+    copied = c.send(0.0, "SUAV-1", "MAV-1", "task", pl)[0]
+    assert copied.payload == pl and copied.payload is not pl
+    assert c.send(0.0, "SUAV-1", "MAV-1", "task")[0].payload == {}
+
+
+def test_next_active_s_is_when_due_has_something():
+    c = make(spec())
+    assert c.next_active_s() == float("inf") and c.due(1e9) == []
+    c.send(1.0, "MAV-2", "ground", "identification", {})  # active at 1.51 s
+    c.send(1.0, "MAV-2", "ground", "status", {})  # active at 1.01 s
+    assert c.next_active_s() == pytest.approx(1.01)
+    assert [m.type for m in c.due(1.2)] == ["status"]
+    assert c.next_active_s() == pytest.approx(1.51)
+    assert [m.type for m in c.due(1.6)] == ["identification"]
+    assert c.next_active_s() == float("inf")
+
+
+def test_routes_are_kept_between_moved_calls_only():
+    c = make(spec())
+    c.moved()
+    assert c.send(0.0, "MAV-1", "ground", "status", {})[0].via == "SUAV-1"
+    c.relays = []  # changed without moved(): the route found is kept ...
+    assert c.connected("MAV-1") and c.send(0.0, "MAV-1", "ground", "status", {})[0].via
+    c.moved()  # ... until the next call
+    assert not c.connected("MAV-1")
+    assert c.send(0.0, "MAV-1", "ground", "status", {})[0].status == "no_route"
+    c.relays = ["SUAV-1"]
+    c.alive.discard("SUAV-1")
+    c.moved()
+    assert c.route("MAV-1", "ground") is None
+    assert c.counts() == {"sent": 3, "delivered": 2, "lost": 0, "no_route": 1}
+
+
+class _OneWayLos:
+    """A stand-in line of sight that sees only downwards (each direction is asked apart)."""
+
+    def __init__(self) -> None:
+        self.asked: list[tuple[float, float]] = []
+
+    def segment_visible(self, a, b) -> bool:
+        self.asked.append((float(a[2]), float(b[2])))
+        return float(a[2]) >= float(b[2])
+
+
+def test_reverse_hops_are_asked_apart_with_line_of_sight_only():
+    los = _OneWayLos()
+    c = make(spec(line_of_sight=True), los)
+    c.moved()
+    assert c.hop_ok("SUAV-1", "MAV-2") and not c.hop_ok("MAV-2", "SUAV-1")
+    assert los.asked == [(300.0, 60.0), (60.0, 300.0)]
+    assert c.hop_ok("SUAV-1", "MAV-2") and len(los.asked) == 2  # kept
+    plain = make(spec())
+    fresh = make(spec())
+    plain.moved()
+    for a in KINDS:
+        for b in KINDS:
+            assert plain.hop_ok(a, b) == fresh.hop_ok(a, b) == fresh.hop_ok(b, a)
