@@ -55,8 +55,9 @@ IO_ENTRY, IO_MAX, IO_MSG_STEP, IO_TIMED_STEP, IO_K0 = range(5)  # inputs
 # stopped in, whether a route's leg or end changed
 IO_STEPS, IO_DYN, IO_RECS, IO_TODO, IO_AT, IO_LEGS = range(5, 11)
 N_IO = 11
-# fio (float64) slots
-FIO_RESERVE_S = 0
+# fio (float64) slots: the recovery reserve (input), the simulation clock after the last
+# dynamics run (output)
+FIO_RESERVE_S, FIO_SIM_T = 0, 1
 
 
 @numba.njit(cache=True)
@@ -153,7 +154,8 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
                       rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau,
                       tix, area, span, chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth,
                       wind_p, wind)
-            sim_t += nsub * dt
+            sim_t += nsub * dt  # (as Simulation.advance keeps its clock)
+            fio[FIO_SIM_T] = sim_t
             io[IO_DYN] += 1
             have_wind = False
             if after_dynamics(y, phase, carrier, crashed, prev_pos, prev_vel, t, t_launch_s,
@@ -229,7 +231,7 @@ class QuietCore:
         n = sim.fleet.n
         self.loop = loop
         self.io = np.zeros(N_IO, dtype=np.int64)
-        self.fio = np.zeros(1)
+        self.fio = np.zeros(2)
         self.fio[FIO_RESERVE_S] = loop.m.recovery.reserve_s
         wind_args = empty_grid() if grid is None else (True, grid._vel, grid._geom, grid._prof)
         self._wind = (*wind_args, np.zeros((n, 3)), np.zeros((n, 3)),

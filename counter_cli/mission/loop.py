@@ -552,12 +552,12 @@ class MissionLoop:
 
     def _after_core(self, ret: int) -> None:
         """The loop's clocks, log and routes after a core call."""
-        io = self._core.io
-        last = int(io[cq.IO_AT])
-        self.t = float(self._t_ahead[last])
-        for _ in range(int(io[cq.IO_DYN])):  # the simulation clock, as advance() keeps it
-            self.sim.t += self.substeps * self.sim.dt
-        self.log.commit(int(io[cq.IO_RECS]))
+        core = self._core
+        io = core.io.tolist()
+        self.t = float(self._t_ahead[io[cq.IO_AT]])
+        if io[cq.IO_DYN]:
+            self.sim.t = float(core.fio[cq.FIO_SIM_T])
+        self.log.commit(io[cq.IO_RECS])
         if io[cq.IO_LEGS]:
             self._team_guidance.write_back(self._core_routes)
 
@@ -670,7 +670,8 @@ class MissionLoop:
         if stage <= S_MSG:
             self._comms_update()
             for msg in self.comms.due(self.t):
-                self._handle(msg)
+                if msg.dst != "ground" or msg.type != "status":  # (those change nothing)
+                    self._handle(msg)
             # the core takes the sensing on unless planning is due this step anyway (then
             # Python goes on: cheaper than a round trip)
             if hand_back and not self._timed_due():
