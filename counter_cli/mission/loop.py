@@ -279,6 +279,7 @@ class MissionLoop:
             target_heading_deg=np.asarray(targets.heading_deg, float),
             target_states=list(self.machine.states))
         self._team_guidance: TeamGuidance | None = None
+        self._plan_idle = False  # see _plan
         self.next_plan_s = 0.0
         self._planned_on: tuple | None = None
         self.next_status_s = 0.0
@@ -487,7 +488,9 @@ class MissionLoop:
         Messages whose handling changes nothing (:meth:`_message_kind`) do not stop the core;
         those that only refresh a planner's picture of a teammate's position wait for the
         next step that plans (or the run's last), where they are handled first, in order:
-        nothing reads that picture in between."""
+        nothing reads that picture in between. A periodic plan that would be idle
+        (:meth:`_plan`) is no stop either: its step is noted in ``_plans_skipped`` and
+        :meth:`_after_core` moves ``next_plan_s`` on as planning would have."""
         ahead = self._t_ahead
         cap = min(max_steps, len(ahead))
         run_end = cap == max_steps
@@ -503,13 +506,21 @@ class MissionLoop:
         sent = [t0 for a in self.agents if a.pending_reports and self.phase[a.row] == FLYING
                 for t0, _p in a.pending_reports.values()]
         t = self.t
+        next_plan = self.next_plan_s
+        skipped = self._plans_skipped
+        skipped.clear()
         for i in range(cap):
             if i or entry == cq.ENTRY_DYN:
                 t = round(t + self.dt, 9)
             ahead[i] = t
             if entry == cq.ENTRY_GUIDE and i == 0:
                 continue  # Python has taken this step up to its guidance
-            timed = (t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s
+            plan = t + 1e-9 >= next_plan
+            if plan and self._plan_idle:  # the periodic plan would change nothing: skip it
+                skipped.append((i, t))
+                next_plan = t + self.m.planning.replan_s
+                plan = False
+            timed = (plan or t + 1e-9 >= self.next_status_s
                      or any(t - t0 >= retry for t0 in sent))
             if (i or entry == cq.ENTRY_DYN) and (
                     t_msg <= t + 1e-9 or t + 1e-9 >= self.next_link_s
@@ -558,6 +569,11 @@ class MissionLoop:
         if io[cq.IO_DYN]:
             self.sim.t = float(core.fio[cq.FIO_SIM_T])
         self.log.commit(io[cq.IO_RECS])
+        at = io[cq.IO_AT]
+        for i, t in self._plans_skipped:  # periodic plans the core's steps passed, idle
+            # (the step the core stopped in plans in Python, unless it got past planning)
+            if i < at or ret == cq.RET_DONE or ret == cq.RET_ROUTE:
+                self.next_plan_s = t + self.m.planning.replan_s
         if io[cq.IO_LEGS]:
             self._team_guidance.write_back(self._core_routes)
 
@@ -616,6 +632,7 @@ class MissionLoop:
         self._core = None
         self._core_routes: list = [None] * len(self.agents)
         self._t_ahead = np.zeros(_CORE_HORIZON)
+        self._plans_skipped: list[tuple[int, float]] = []  # (step, time) of idle plans
         wind = self.sim.wind_fn
         if isinstance(wind, SteadyWindMemo):
             wind = wind.wind_fn
@@ -676,6 +693,13 @@ class MissionLoop:
             # Python goes on: cheaper than a round trip)
             if hand_back and not self._timed_due():
                 return S_SENSE
+        elif stage <= S_BEHAV:
+            # The core took this step past its message stage: only messages that wait for
+            # a planning step can be due (see _horizon), and this step may plan on an event.
+            # Handled now, in order, as the message stage would have.
+            for msg in self.comms.due(self.t):
+                if msg.dst != "ground" or msg.type != "status":
+                    self._handle(msg)
         if stage <= S_SENSE:
             self._sense()
         elif stage == S_SENSE_APPLY:
@@ -1463,11 +1487,20 @@ class MissionLoop:
         return out
 
     def _plan(self) -> None:
+        idle = True
         for p in self.agents:
             if p.has("plan") and self.phase[p.row] == FLYING:
-                self._plan_as(p)
+                idle = self._plan_as(p) and idle
+        # Every planner found nothing to decide for reasons that hold until its plan key
+        # changes (no open task, no candidate, none able to take one; every assignment taken
+        # up, so none can time out): until then a periodic plan would be the same no-op (see
+        # _horizon).
+        self._plan_idle = idle
 
-    def _plan_as(self, p: Agent) -> None:
+    def _plan_as(self, p: Agent) -> bool:
+        """Plan as ``p``; returns whether it was idle for reasons only a change of its plan
+        key can undo (see :meth:`_plan`)."""
+        idle = True
         m = self.m
         st = self.beliefs.of(p.id)
         # release assignments the vehicle never took up (a lost task message)
@@ -1479,6 +1512,8 @@ class MissionLoop:
                 known_task = -1 if v.task is None else v.task.target
             if gone or (self.t - t0 > m.planning.task_timeout_s and known_task != j):
                 p.assigned.pop(row)
+            elif known_task != j:
+                idle = False  # released once it times out: time alone changes the plan
         def still_busy(k) -> bool:  # a reported task the target still needs
             return k[2] >= 0 and self.machine.task_for(
                 int(st[k[2]]), self._classified_as_target(k[2])) == k[3]
@@ -1492,7 +1527,7 @@ class MissionLoop:
                 continue
             tasks.append((j, kind))
         if not tasks:
-            return
+            return idle
         # candidate vehicles as the planner knows them
         cands = []
         for v in self.agents:
@@ -1514,16 +1549,17 @@ class MissionLoop:
                         continue
                     cands.append((v, np.asarray(pos)[:2], float(course)))
         if not cands:
-            return
+            return idle
         eta = np.full((len(cands), len(tasks)), np.inf)
         for i, (v, pos, course) in enumerate(cands):
             for k, (j, kind) in enumerate(tasks):
                 if kind not in v.spec.roles or (v.row, j) in p.failed:
                     continue
+                idle = False  # an ETA: what follows depends on where the vehicles are
                 eta[i, k] = self._eta(pos, course, v.spec, j, self._target_estimate(p, j),
                                       self._heading_estimate(p, j), kind)
         if m.assignment != "auction" and not np.isfinite(eta).any():
-            return  # no candidate can take any task: both solvers assign nothing
+            return idle  # no candidate can take any task: both solvers assign nothing
         value = np.array([self._task_value(j, kind) for j, kind in tasks])
         if m.assignment == "optimal":
             assign = asg.optimal(asg.benefits(eta, value, m.planning.value_time_s))
@@ -1545,6 +1581,7 @@ class MissionLoop:
             v, _pos, _course = cands[i]
             j, kind = tasks[k]
             self._assign(p, v, j, kind, float(eta[i, k]))
+        return False
 
     def _task_value(self, j: int, kind: str) -> float:
         if kind == "attack":

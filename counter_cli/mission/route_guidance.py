@@ -62,6 +62,9 @@ def _follow(y, wp, wp_start, leg, cyclic, done, flying, gains, alt, course, rate
             else:
                 done[i] = 1
                 alt[i] = wp[b - 1, 2]  # the orbit about the last point starts next step
+                # hold the course over ground for this step (set here, so the loop's
+                # Python step and its compiled core give the same bits)
+                course[i] = math.atan2(y[i, 3], y[i, 4])
                 break
         changed += leg[i] != leg0 or done[i] != 0
     return changed

@@ -63,6 +63,35 @@ def test_core_gives_the_python_run(world, mission, seconds, wind, events):
     same_run(fast, slow)
 
 
+@pytest.fixture(scope="module")
+def demo_world(tmp_path_factory) -> Path:
+    """The demo pipeline's twelve targets (pipelines/demo.toml) in the bundled city."""
+    from counter_cli.artifacts import load_toml
+    from counter_cli.targets.stage import place_targets
+
+    stage = next(s for s in load_toml(ROOT / "pipelines/demo.toml")["stage"]
+                 if s["name"] == "targets")
+    d = build_world(tmp_path_factory.mktemp("demo_world"), TARGETS)
+    place_targets(city=d / "city.glb", roads=d / "roads.geojson", output=d / "targets.geojson",
+                  **stage["params"])
+    return d
+
+
+def test_core_gives_the_python_run_of_the_demo_world(demo_world):
+    """Seed 5 in still air: the SUAV designates a target and plans at once while status
+    reports that wait for a planning step are due (they must be handled first)."""
+    d = demo_world
+    runs = []
+    for core in (True, False):
+        loop = prepare(ROOT / "assets/missions/counter.toml", d / "city.glb",
+                       d / "roads.geojson", None, d / "targets.geojson", 5, 300.0)
+        if not core:
+            loop._core = None
+        loop.run()
+        runs.append(loop)
+    same_run(*runs)
+
+
 def test_no_core_for_a_wind_it_cannot_sample(world):
     loop = prepare(world / "counter.toml", world / "city.glb", world / "roads.geojson", None,
                    world / "targets.geojson", 2, 5.0)
