@@ -9,7 +9,8 @@ the mission loop (world preparation and file writing not counted; numba compiled
 short warm-up run).
 
 Baseline, measured in the same invocation: JSBSim's c172x trimmed in cruise at 120 Hz, one
-aircraft (``bench_dynamics.jsbsim_rate``), as simulated seconds per wall second. The issue's
+aircraft (``bench_dynamics.jsbsim_rate``, itself best of three), as simulated seconds per wall
+second, its best of three measurements interleaved with ours. The issue's
 target is the whole team at >= 3x that single aircraft. Skipped when jsbsim is not installed.
 
 Writes out/bench/mission_rtf_vs_jsbsim.json.
@@ -26,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import ROOT, write_result  # noqa: E402
 
+REPEATS = 3
 PLACEMENTS = [
     {"mode": "road", "road": "Village Main Street", "along_m": 60.0, "type": "tank"},
     {"mode": "road", "road": "South Arterial", "along_m": 700.0, "against": True,
@@ -55,12 +57,18 @@ def main() -> None:
         args = (ROOT / "assets/missions/counter.toml", d / "city.glb", d / "roads.geojson",
                 ROOT / "assets/wind/wind.nc", d / "targets.geojson", 1)
         prepare(*args, 5.0).run()  # warm-up: numba compilation
-        loop = prepare(*args, 600.0)
-        t0 = time.perf_counter()
-        loop.run()
-        wall = time.perf_counter() - t0
-    ours = loop.t / wall
-    steps_per_s = jsbsim_rate(1, 6000)
+        # Both sides best of three, interleaved: the host's speed drifts (other tenants), and
+        # the best run of each is the one least disturbed.
+        ours = 0.0
+        steps_per_s = None
+        for _ in range(REPEATS):
+            loop = prepare(*args, 600.0)
+            t0 = time.perf_counter()
+            loop.run()
+            ours = max(ours, loop.t / (time.perf_counter() - t0))
+            rate = jsbsim_rate(1, 6000)
+            if rate is not None:
+                steps_per_s = max(steps_per_s or 0.0, rate)
     if steps_per_s is None:
         print(f"mission_rtf: {ours:.4g} sim-s/s (jsbsim not installed: no baseline)")
         return
