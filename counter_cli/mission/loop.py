@@ -495,9 +495,21 @@ class MissionLoop:
         cap = min(max_steps, len(ahead))
         run_end = cap == max_steps
         t_msg = t_defer = math.inf
+        kinds = self._kind_memo
+        if len(kinds) > 4096:  # delivered messages' entries: forget them now and then
+            kinds.clear()
         for t_act, _id, msg in self.comms._queue:
             if t_act < t_msg:
-                kind = self._message_kind(msg)
+                # a status to a vehicle is classified by what its receiver holds (known's
+                # version); every other answer stays
+                dst = self._agent_by_id.get(msg.dst) if msg.type == "status" else None
+                version = -1 if dst is None else getattr(dst.known, "version", None)
+                memo = kinds.get(msg.id)
+                if memo is not None and version is not None and memo[0] == version:
+                    kind = memo[1]
+                else:
+                    kind = self._message_kind(msg)
+                    kinds[msg.id] = (version, kind)
                 if kind == _MSG_NOW:
                     t_msg = t_act
                 elif kind == _MSG_DEFER and t_act < t_defer:
@@ -633,6 +645,7 @@ class MissionLoop:
         self._core_routes: list = [None] * len(self.agents)
         self._t_ahead = np.zeros(_CORE_HORIZON)
         self._plans_skipped: list[tuple[int, float]] = []  # (step, time) of idle plans
+        self._kind_memo: dict[int, tuple[int, int]] = {}  # message id -> (version, kind)
         wind = self.sim.wind_fn
         if isinstance(wind, SteadyWindMemo):
             wind = wind.wind_fn
@@ -897,7 +910,9 @@ class MissionLoop:
             src = self._agent(msg.src)
             if a is not None and src is not None:
                 tgt = -1 if p["task"] is None else self._target_of(p["task"])
-                a.known[src.row] = (np.asarray(p["pos"]), p["course_deg"], tgt, p.get("kind"))
+                # (the payload's position list as it is: the planner reads it as an array,
+                # and nothing changes a payload once sent)
+                a.known[src.row] = (p["pos"], p["course_deg"], tgt, p.get("kind"))
                 # Redundant central planning can give two vehicles the same task; the one
                 # with the later claim (ETA, then id) yields.
                 mine = a.task
