@@ -111,7 +111,8 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
               # hazards (hazards.after_dynamics)
               phase, carrier, prev_pos, prev_vel, t_launch_s, endurance_s, flying_code,
               stowed_code, has_scene, tri, box, tstart, grid, cell_start, cell_items, cell_top,
-              tol, embree_min, seg_org, seg_end, seg_row, seg_out, why,
+              tol, embree_min, seg_org, seg_end, seg_row, seg_out, stamp, stamp_base,
+              why,
               # sensing (sensing._sense_step)
               flying, belief, searcher, looker, fp, ip, bp, lay, sf, si, sb, slay,
               # behaviour trips
@@ -161,7 +162,8 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
             if after_dynamics(y, phase, carrier, crashed, prev_pos, prev_vel, t, t_launch_s,
                               endurance_s, flying_code, stowed_code, has_scene, tri, box,
                               tstart, grid, cell_start, cell_items, cell_top, tol, embree_min,
-                              seg_org, seg_end, seg_row, seg_out, why) != 0:
+                              seg_org, seg_end, seg_row, seg_out, stamp, stamp_base,
+                              why) != 0:
                 return RET_HAZ
             if i == msg_step:
                 return RET_MSG

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numba
 
-from counter_cli.sensors.los import _above_roofs, _segments_blocked
+from counter_cli.sensors.los import _above_roofs, _segments_blocked_stamped
 
 GROUND, BUILDING, BATTERY = 1, 2, 3  # why a row ends (0: it flies on)
 
@@ -24,7 +24,7 @@ GROUND, BUILDING, BATTERY = 1, 2, 3  # why a row ends (0: it flies on)
 def after_dynamics(y, phase, carrier, crashed, prev_pos, prev_vel, t_s, t_launch_s,
                    endurance_s, flying_code, stowed_code, has_scene, tri, box, tstart, grid,
                    cell_start, cell_items, cell_top, tol, embree_min, seg_org, seg_end,
-                   seg_row, seg_out, why):
+                   seg_row, seg_out, stamp, stamp_base, why):
     """Stowed rows take their carrier's state ``y (n, 13)`` (in row order); ``why (n,)`` gets
     GROUND, BUILDING, BATTERY or 0 for each row. Returns the number of rows to end; when it is
     0, ``prev_pos (n, 3)`` and ``prev_vel (n, 3)`` are updated to this step's state (else the
@@ -35,7 +35,9 @@ def after_dynamics(y, phase, carrier, crashed, prev_pos, prev_vel, t_s, t_launch
         phase: (n,) phase codes; carrier: (n,) carrier rows of stowed rows; crashed: (n,) the
             integrator's ground-contact flags; t_s: now, s; t_launch_s, endurance_s: (n,) s.
         has_scene, tri ... tol: the building scene (LineOfSight's tables).
-        seg_org, seg_end: (n, 3), seg_row: (n,), seg_out: (n,) scratch.
+        seg_org, seg_end: (n, 3), seg_row: (n,), seg_out: (n,) scratch; stamp: (buildings,)
+            int64 and stamp_base: (1,) int64, the building test's marks, reused from call to
+            call (each call marks past the last: no clearing, no allocation).
     """
     n = y.shape[0]
     for i in range(n):
@@ -66,8 +68,10 @@ def after_dynamics(y, phase, carrier, crashed, prev_pos, prev_vel, t_s, t_launch
         if k >= embree_min:
             return -1
         if k > 0:
-            _segments_blocked(seg_org[:k], seg_end[:k], tri, box, tstart, grid, cell_start,
-                              cell_items, tol, seg_out[:k])
+            _segments_blocked_stamped(seg_org[:k], seg_end[:k], tri, box, tstart, grid,
+                                      cell_start, cell_items, tol, seg_out[:k], stamp,
+                                      stamp_base[0])
+            stamp_base[0] += k
             for s in range(k):
                 if seg_out[s]:
                     why[seg_row[s]] = BUILDING

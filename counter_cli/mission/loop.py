@@ -518,29 +518,39 @@ class MissionLoop:
         sent = [t0 for a in self.agents if a.pending_reports and self.phase[a.row] == FLYING
                 for t0, _p in a.pending_reports.values()]
         t = self.t
+        dt = self.dt
         next_plan = self.next_plan_s
+        next_status = self.next_status_s
+        next_link = self.next_link_s
+        idle = self._plan_idle
+        replan = self.m.planning.replan_s
         skipped = self._plans_skipped
         skipped.clear()
+        times = []
+        out = (cap, -1, -1)
         for i in range(cap):
             if i or entry == cq.ENTRY_DYN:
-                t = round(t + self.dt, 9)
-            ahead[i] = t
+                t = round(t + dt, 9)
+            times.append(t)
             if entry == cq.ENTRY_GUIDE and i == 0:
                 continue  # Python has taken this step up to its guidance
             plan = t + 1e-9 >= next_plan
-            if plan and self._plan_idle:  # the periodic plan would change nothing: skip it
+            if plan and idle:  # the periodic plan would change nothing: skip it
                 skipped.append((i, t))
-                next_plan = t + self.m.planning.replan_s
+                next_plan = t + replan
                 plan = False
-            timed = (plan or t + 1e-9 >= self.next_status_s
-                     or any(t - t0 >= retry for t0 in sent))
+            timed = (plan or t + 1e-9 >= next_status
+                     or (sent and any(t - t0 >= retry for t0 in sent)))
             if (i or entry == cq.ENTRY_DYN) and (
-                    t_msg <= t + 1e-9 or t + 1e-9 >= self.next_link_s
+                    t_msg <= t + 1e-9 or t + 1e-9 >= next_link
                     or (t_defer <= t + 1e-9 and (timed or (run_end and i == cap - 1)))):
-                return i + 1, i, i if timed else -1
+                out = (i + 1, i, i if timed else -1)
+                break
             if timed:
-                return i + 1, -1, i
-        return cap, -1, -1
+                out = (i + 1, -1, i)
+                break
+        ahead[:len(times)] = times
+        return out
 
     def _message_kind(self, msg) -> int:
         """How :meth:`_handle` would treat ``msg``: ``_MSG_NOOP`` (a status to the ground, or
@@ -794,9 +804,12 @@ class MissionLoop:
         self._t_launch = np.array([a.t_launch_s for a in self.agents], dtype=np.float64)
         self._t_landed = np.full(n, np.nan)
         self._why = np.zeros(n, dtype=np.int64)
-        self._seg_scratch = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64),
-                             np.zeros(n, np.bool_))
         self._scene = self.los.tables()
+        # the building test's scratch: segments, and marks reused from step to step
+        self._seg_scratch = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64),
+                             np.zeros(n, np.bool_),
+                             np.full(len(self._scene[2]), -1, dtype=np.int64),
+                             np.zeros(1, dtype=np.int64))
         self._comms_pos = np.zeros((n, 3))  # the radio nodes' positions (rows: vehicles)
         self._comms_nodes: dict[bytes, tuple[list[str], set[str]]] = {}
         self._comms_key: bytes | None = None
