@@ -104,7 +104,7 @@ def test_message_kinds(world):
     """Which queued messages stop the core: a status that changes nothing waits or is a
     no-op; one that tells a planner of a new task, and every other type, stops it."""
     from counter_cli.mission.comms import DELIVERED, Message
-    from counter_cli.mission.loop import _MSG_DEFER, _MSG_NOOP, _MSG_NOW
+    from counter_cli.mission.stepping import _MSG_DEFER, _MSG_NOOP, _MSG_NOW
 
     loop, _ = fly(world, "counter", 40.0, None, core=True)
     suav = next(a for a in loop.agents if a.has("plan"))

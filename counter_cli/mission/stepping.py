@@ -1,0 +1,332 @@
+"""How the mission loop takes its major steps: in Python, stage by stage, or many at a time
+in the compiled quiet-step core (:mod:`counter_cli.mission.core`).
+
+A major step runs the stages ``S_DYN`` .. ``S_GUIDE`` in order (:meth:`Stepping._finish_step`:
+dynamics, ends, messages, sensing, behaviours, status and planning, guidance and the log row).
+:meth:`Stepping.run` hands stretches of steps to the core, which stops at the stage where
+Python has work; Python runs the step on from there and hands it back where the core can
+resume, when :meth:`Stepping._core_ready` says so. ``Stepping`` is the stepping half of
+:class:`counter_cli.mission.loop.MissionLoop` (a mixin: it works on the loop's own state).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from counter_cli.mission import core as cq
+from counter_cli.mission.record import SteadyWindMemo
+from counter_cli.mission.runfiles import PHASES
+from counter_cli.progress import Ticker
+from counter_cli.wind.field import GridWind
+
+FLYING = PHASES.index("flying")
+
+# The stages of a major step (MissionLoop._finish_step), in order.
+S_DYN, S_HAZ, S_MSG, S_SENSE, S_SENSE_APPLY, S_BEHAV, S_TIMED, S_GUIDE, S_END = range(9)
+_CORE_ENTRY = {S_DYN: cq.ENTRY_DYN, S_SENSE: cq.ENTRY_SENSE, S_GUIDE: cq.ENTRY_GUIDE}
+_RET_STAGE = {cq.RET_HAZ: S_HAZ, cq.RET_MSG: S_MSG, cq.RET_SENSE: S_SENSE_APPLY,
+              cq.RET_TIMED: S_BEHAV, cq.RET_BEHAV: S_BEHAV}
+_CORE_HORIZON = 256  # most steps one core call looks ahead
+_MSG_NOW, _MSG_DEFER, _MSG_NOOP = range(3)  # how a queued message is handled
+
+
+class Stepping:
+    """The stepping methods of :class:`~counter_cli.mission.loop.MissionLoop` (see the
+    module docstring)."""
+
+    def run(self) -> None:
+        """Fly the mission: ``duration_s`` of major steps, or until every target is done.
+
+        Quiet stretches of steps run in the compiled core (:mod:`counter_cli.mission.core`),
+        which hands each step back to Python at the stage where Python has work; both give
+        the same bits (see :meth:`_steps`)."""
+        n_steps = int(round(self.duration_s / self.dt))
+        self.log.reserve(n_steps + 1)
+        self.record()
+        left = n_steps
+        with Ticker("mission (sim steps)", n_steps) as bar:
+            while left > 0:
+                done, finished = self._steps(left)
+                left -= done
+                bar.advance(done)
+                if finished:
+                    self.event("mission_complete")
+                    break
+
+    def _steps(self, max_steps: int) -> tuple[int, bool]:
+        """Take at least one and at most ``max_steps`` major steps; returns how many were
+        completed and whether the mission is finished (then the last of them ended it).
+
+        The stages of a step are those of :meth:`_finish_step`. The compiled core takes the
+        dynamics, hazards, sensing, route following and log row of every step it can and
+        stops where Python has work (a message, a sensing result, a due status or plan, a
+        behaviour about to act, an ending vehicle); Python then runs the step on from that
+        stage and hands it back at the next point the core can resume from (after the
+        messages: sensing; after planning: guidance) when :meth:`_core_ready` says so."""
+        done = 0
+        stage = S_DYN
+        core = self._core
+        while True:
+            if core is not None and stage in _CORE_ENTRY and self._core_ready(stage == S_SENSE):
+                entry = _CORE_ENTRY[stage]
+                n, msg_step, timed_step = self._horizon(entry, max_steps - done)
+                ret = core.call(entry, n, msg_step, timed_step, self._t_ahead, self.sim.t)
+                self._after_core(ret)
+                done += int(core.io[cq.IO_STEPS])
+                if ret == cq.RET_DONE or ret == cq.RET_ROUTE:
+                    return done, False
+                stage = _RET_STAGE[ret]
+                todo = int(core.io[cq.IO_TODO])
+            else:
+                todo = 0
+            stage = self._finish_step(stage, hand_back=core is not None, todo=todo)
+            if stage == S_END:
+                return done + 1, self.finished()
+            if self.finished():  # the step ends in Python, and the run with it
+                self._finish_step(stage)
+                return done + 1, True
+
+    def _horizon(self, entry: int, max_steps: int) -> tuple[int, int, int]:
+        """How far the core may go from here: ``(steps, msg_step, timed_step)``, the step
+        times in ``_t_ahead``. Step i of the call ends at ``_t_ahead[i]`` (step 0 is the
+        current one when the call starts inside it); the core stops after the dynamics of the
+        first step with messages to handle or a link check (``msg_step``), before the
+        behaviours of the first with a status, plan or report retry due (``timed_step``);
+        -1: none. ``max_steps``: the steps left in the run.
+
+        Messages whose handling changes nothing (:meth:`_message_kind`) do not stop the core;
+        those that only refresh a planner's picture of a teammate's position wait for the
+        next step that plans (or the run's last), where they are handled first, in order:
+        nothing reads that picture in between. A periodic plan that would be idle
+        (:meth:`_plan`) is no stop either: its step is noted in ``_plans_skipped`` and
+        :meth:`_after_core` moves ``next_plan_s`` on as planning would have."""
+        ahead = self._t_ahead
+        cap = min(max_steps, len(ahead))
+        run_end = cap == max_steps
+        t_msg = t_defer = math.inf
+        kinds = self._kind_memo
+        if len(kinds) > 4096:  # delivered messages' entries: forget them now and then
+            kinds.clear()
+        for t_act, _id, msg in self.comms._queue:
+            if t_act < t_msg:
+                # a status to a vehicle is classified by what its receiver holds (known's
+                # version); every other answer stays
+                dst = self._agent_by_id.get(msg.dst) if msg.type == "status" else None
+                version = -1 if dst is None else getattr(dst.known, "version", None)
+                memo = kinds.get(msg.id)
+                if memo is not None and version is not None and memo[0] == version:
+                    kind = memo[1]
+                else:
+                    kind = self._message_kind(msg)
+                    kinds[msg.id] = (version, kind)
+                if kind == _MSG_NOW:
+                    t_msg = t_act
+                elif kind == _MSG_DEFER and t_act < t_defer:
+                    t_defer = t_act
+        retry = self.m.planning.report_retry_s
+        sent = [t0 for a in self.agents if a.pending_reports and self.phase[a.row] == FLYING
+                for t0, _p in a.pending_reports.values()]
+        t = self.t
+        dt = self.dt
+        next_plan = self.next_plan_s
+        next_status = self.next_status_s
+        next_link = self.next_link_s
+        idle = self._plan_idle
+        replan = self.m.planning.replan_s
+        skipped = self._plans_skipped
+        skipped.clear()
+        times = []
+        out = (cap, -1, -1)
+        for i in range(cap):
+            if i or entry == cq.ENTRY_DYN:
+                t = round(t + dt, 9)
+            times.append(t)
+            if entry == cq.ENTRY_GUIDE and i == 0:
+                continue  # Python has taken this step up to its guidance
+            plan = t + 1e-9 >= next_plan
+            if plan and idle:  # the periodic plan would change nothing: skip it
+                skipped.append((i, t))
+                next_plan = t + replan
+                plan = False
+            timed = (plan or t + 1e-9 >= next_status
+                     or (sent and any(t - t0 >= retry for t0 in sent)))
+            if (i or entry == cq.ENTRY_DYN) and (
+                    t_msg <= t + 1e-9 or t + 1e-9 >= next_link
+                    or (t_defer <= t + 1e-9 and (timed or (run_end and i == cap - 1)))):
+                out = (i + 1, i, i if timed else -1)
+                break
+            if timed:
+                out = (i + 1, -1, i)
+                break
+        ahead[:len(times)] = times
+        return out
+
+    def _message_kind(self, msg) -> int:
+        """How :meth:`_handle` would treat ``msg``: ``_MSG_NOOP`` (a status to the ground, or
+        to a node that is gone: nothing happens), ``_MSG_DEFER`` (a status to a planner that
+        only refreshes the sender's position and course in its picture: the sender is known
+        to it with the same task, and neither plans, so nobody yields) or ``_MSG_NOW``."""
+        if msg.type != "status":
+            return _MSG_NOW
+        if msg.dst == "ground" or msg.dst not in self.comms.alive:
+            return _MSG_NOOP
+        a = self._agent(msg.dst)
+        src = self._agent(msg.src)
+        if a is None or src is None:
+            return _MSG_NOOP
+        held = a.known.get(src.row)
+        if held is None or (a.has("plan") and src.has("plan")):
+            return _MSG_NOW
+        p = msg.payload
+        tgt = -1 if p["task"] is None else self._target_of(p["task"])
+        return _MSG_DEFER if held[2] == tgt and held[3] == p.get("kind") else _MSG_NOW
+
+    def _timed_due(self) -> bool:
+        """Whether this step's behaviours or planning have time-driven work (a status, a plan
+        or a report retry due)."""
+        t = self.t
+        if t + 1e-9 >= self.next_status_s or t + 1e-9 >= self.next_plan_s:
+            return True
+        retry = self.m.planning.report_retry_s
+        return any(t - t0 >= retry for a in self.agents
+                   if a.pending_reports and self.phase[a.row] == FLYING
+                   for t0, _p in a.pending_reports.values())
+
+    def _after_core(self, ret: int) -> None:
+        """The loop's clocks, log and routes after a core call."""
+        core = self._core
+        io = core.io.tolist()
+        self.t = float(self._t_ahead[io[cq.IO_AT]])
+        if io[cq.IO_DYN]:
+            self.sim.t = float(core.fio[cq.FIO_SIM_T])
+        self.log.commit(io[cq.IO_RECS])
+        at = io[cq.IO_AT]
+        for i, t in self._plans_skipped:  # periodic plans the core's steps passed, idle
+            # (the step the core stopped in plans in Python, unless it got past planning)
+            if i < at or ret == cq.RET_DONE or ret == cq.RET_ROUTE:
+                self.next_plan_s = t + self.m.planning.replan_s
+        if io[cq.IO_LEGS]:
+            self._team_guidance.write_back(self._core_routes)
+
+    def _core_ready(self, after_messages: bool) -> bool:
+        """Whether the core may take over here: no plan is called for by what changed, every
+        flying vehicle has a route, its task still needed and not waiting on a finished
+        route. Fills the core's behaviour trips (attack aims, recovery points and battery
+        tests) and packs the routes for its guidance.
+
+        The plan key is compared only ``after_messages`` (handled this step, before its
+        planning stage): at the other entries the step's planning stage has just settled it
+        (planned or found it unchanged), and neither guidance, the log nor the core's steps
+        change it."""
+        if (after_messages or self._planned_on is None) and \
+                self._plan_key() != self._planned_on:
+            return False
+        core = self._core
+        prox_r = core.prox_r
+        prox_r.fill(-1.0)
+        core.rec_on.fill(False)
+        routes = self._core_routes
+        rc = self.m.recovery
+        for a in self.agents:
+            r = a.row
+            if self.phase[r] != FLYING:
+                routes[r] = None
+                continue
+            if a.route is None:
+                return False
+            routes[r] = a.route
+            task = a.task
+            if task is None:
+                if rc.enabled and a.spec.carried:
+                    if a.returning:
+                        core.prox_xy[r] = self._home
+                        prox_r[r] = rc.radius_m
+                    else:
+                        core.rec_on[r] = True
+                continue
+            j = task.target
+            st = int(self.beliefs.of(a.id)[j])
+            if self.machine.task_for(st, self._classified_as_target(j)) != task.kind:
+                return False
+            if task.kind == "attack":
+                core.prox_xy[r] = self._target_estimate(a, j)
+                prox_r[r] = self.m.attack.hit_radius_m
+            elif a.route.done:
+                return False
+        self._team_guidance.prepare(routes)
+        return True
+
+    def _build_core(self) -> None:
+        """The compiled quiet-step core, when this run qualifies: compiled sensing and the
+        compiled dynamics, in still air or a steady grid wind (any other wind field: every
+        step in Python)."""
+        self._core = None
+        self._core_routes: list = [None] * len(self.agents)
+        self._t_ahead = np.zeros(_CORE_HORIZON)
+        self._plans_skipped: list[tuple[int, float]] = []  # (step, time) of idle plans
+        self._kind_memo: dict[int, tuple[int, int]] = {}  # message id -> (version, kind)
+        wind = self.sim.wind_fn
+        if isinstance(wind, SteadyWindMemo):
+            wind = wind.wind_fn
+        if self._sensing is None or not self.sim.compiled:
+            return
+        if wind is not None and type(wind) is not GridWind:
+            return
+        self._core = cq.QuietCore(self, wind)
+
+    def step(self) -> None:
+        """One major step, all in Python (the reference the core reproduces)."""
+        self._finish_step(S_DYN)
+
+    def _finish_step(self, stage: int, hand_back: bool = False, todo: int = 0) -> int:
+        """Run the current step from ``stage`` (``S_*``) on; with ``hand_back``, stop at the
+        first point the core can resume from (returns ``S_SENSE`` after the messages,
+        ``S_GUIDE`` after planning), else finish the step (returns ``S_END``). ``todo``: the
+        sensing result the core handed over at ``S_SENSE_APPLY`` (< 0: the numpy path)."""
+        if stage <= S_DYN:
+            self.sim.advance(self.commands, self.substeps)
+            self.t = round(self.t + self.dt, 9)
+        if stage <= S_HAZ:
+            self._after_dynamics()
+        if stage <= S_MSG:
+            self._comms_update()
+            for msg in self.comms.due(self.t):
+                if msg.dst != "ground" or msg.type != "status":  # (those change nothing)
+                    self._handle(msg)
+            # the core takes the sensing on unless planning is due this step anyway (then
+            # Python goes on: cheaper than a round trip)
+            if hand_back and not self._timed_due():
+                return S_SENSE
+        elif stage <= S_BEHAV:
+            # The core took this step past its message stage: only messages that wait for
+            # a planning step can be due (see _horizon), and this step may plan on an event.
+            # Handled now, in order, as the message stage would have.
+            for msg in self.comms.due(self.t):
+                if msg.dst != "ground" or msg.type != "status":
+                    self._handle(msg)
+        if stage <= S_SENSE:
+            self._sense()
+        elif stage == S_SENSE_APPLY:
+            if todo < 0:
+                self._sense_groups()
+            else:
+                self._sense_apply()
+        if stage <= S_BEHAV:
+            self._behaviours()
+        if stage <= S_TIMED:
+            if self.t + 1e-9 >= self.next_status_s:
+                self._status()
+                self.next_status_s = self.t + self.m.planning.status_period_s
+            # Re-plan on events (what a planner knows changed) and at least every replan_s.
+            # (the key only when the period has not already called for a plan)
+            if self.t + 1e-9 >= self.next_plan_s or self._plan_key() != self._planned_on:
+                self._plan()
+                self.next_plan_s = self.t + self.m.planning.replan_s
+                self._planned_on = self._plan_key()
+            if hand_back:
+                return S_GUIDE
+        self.commands = self._guidance()
+        self.record()
+        return S_END
