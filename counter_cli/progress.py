@@ -29,6 +29,13 @@ def enabled() -> bool:
     return _state["enabled"] and stderr_console.is_terminal
 
 
+def _bar() -> Progress:
+    """The transient bar both forms show on stderr: description, bar, count, times."""
+    return Progress(TextColumn("{task.description}"), BarColumn(),
+                    TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                    TimeRemainingColumn(), console=stderr_console, transient=True)
+
+
 def track(
     items: Iterable[T], description: str, total: int | None = None, delay_s: float = 1.0
 ) -> Iterator[T]:
@@ -44,15 +51,7 @@ def track(
     try:
         for i, item in enumerate(items):
             if progress is None and time.monotonic() - start > delay_s:
-                progress = Progress(
-                    TextColumn("{task.description}"),
-                    BarColumn(),
-                    TextColumn("{task.completed}/{task.total}"),
-                    TimeElapsedColumn(),
-                    TimeRemainingColumn(),
-                    console=stderr_console,
-                    transient=True,
-                )
+                progress = _bar()
                 progress.start()
                 task = progress.add_task(description, total=total, completed=i)
             yield item
@@ -89,15 +88,7 @@ class Ticker:
         if self._progress is None:
             if time.monotonic() - self._start <= self.delay_s:
                 return
-            self._progress = Progress(
-                TextColumn("{task.description}"),
-                BarColumn(),
-                TextColumn("{task.completed}/{task.total}"),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                console=stderr_console,
-                transient=True,
-            )
+            self._progress = _bar()
             self._progress.start()
             self._task = self._progress.add_task(self.description, total=self.total,
                                                  completed=self.completed)
