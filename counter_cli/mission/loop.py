@@ -33,21 +33,21 @@ Randomness: one generator per consumer, spawned from the run's seed in a fixed o
 
 from __future__ import annotations
 
-import itertools
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import shapely
 
 from counter_cli.city.model import City
-from counter_cli.mission import assignment as asg
 from counter_cli.mission import behaviours as bh
 from counter_cli.mission import hazards as hz
+from counter_cli.mission.agents import Agent, Known, Route, Task  # noqa: F401 (re-exported)
 from counter_cli.mission.comms import Comms
 from counter_cli.mission.dubins import heading_vector, path_to_standoff
-from counter_cli.mission.mission_file import Mission, VehicleSpec
+from counter_cli.mission.messaging import Messaging
+from counter_cli.mission.mission_file import Mission
+from counter_cli.mission.planning import Planning
 from counter_cli.mission.pose import attitudes
 from counter_cli.mission.record import SteadyWindMemo, record_row
 from counter_cli.mission.route_guidance import TeamGuidance
@@ -69,116 +69,10 @@ from counter_cli.vehicles.control_common import Commands
 from counter_cli.vehicles.fly import Simulation
 from counter_cli.vehicles.rigid_body import AIR_VT
 from counter_cli.vehicles.trim import state_for, trim_level
-from counter_cli.vehicles.vehicle_file import Vehicle
 from counter_cli.wind.field import GridWind
 
 CONSUMERS = ("designation", "identification", "comms", "attack", "bda")
 STOWED, FLYING, LANDED, CRASHED, BATTERY_OUT = (PHASES.index(p) for p in PHASES)
-LOOK_ROLES = {"identify", "classify", "verify"}
-
-
-@dataclass
-class Route:
-    """Waypoints ``(k, 3)`` ENU (z = altitude) and the leg being flown; ``cyclic`` routes wrap,
-    others end (``done``) after the last waypoint; a route of one point is an orbit."""
-
-    wp: np.ndarray
-    cyclic: bool = False
-    leg: int = 1
-    done: bool = False
-    uid: int = field(default_factory=itertools.count().__next__)  # identifies its waypoints
-
-
-@dataclass
-class Task:
-    target: int
-    kind: str  # identify | classify | attack | verify
-    heading_deg: float | None = None
-    tried: list[float] = field(default_factory=list)
-    fruitless: list[float] = field(default_factory=list)  # pass headings that gave no look
-    passes: int = 0
-    claim_s: float = math.inf  # the ETA it was assigned with (settles double claims)
-    valid_looks: int = 0  # usable looks of the vehicle on the target when the pass began
-
-
-class Known(dict):
-    """A planner's picture of the others: row -> their last reported ``(pos, course, task
-    target, task kind)``. Counts its changes (``version``), every mutating method included, so
-    the re-plan key re-reads it only after a change."""
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.version = 0
-
-    def __setitem__(self, key, value) -> None:
-        super().__setitem__(key, value)
-        self.version += 1
-
-    def __delitem__(self, key) -> None:
-        super().__delitem__(key)
-        self.version += 1
-
-    def __ior__(self, other):
-        self.version += 1
-        return super().__ior__(other)
-
-    def pop(self, *args):
-        self.version += 1
-        return super().pop(*args)
-
-    def popitem(self):
-        self.version += 1
-        return super().popitem()
-
-    def clear(self) -> None:
-        self.version += 1
-        super().clear()
-
-    def update(self, *args, **kwargs) -> None:
-        self.version += 1
-        super().update(*args, **kwargs)
-
-    def setdefault(self, key, default=None):
-        self.version += 1
-        return super().setdefault(key, default)
-
-
-@dataclass
-class Agent:
-    """Runtime state of one vehicle (a row of the fleet)."""
-
-    id: str
-    row: int
-    spec: VehicleSpec
-    airframe: Vehicle
-    sensor: Sensor
-    alt_m: float
-    carrier: int = -1  # row of the carrier while stowed
-    route: Route | None = None
-    task: Task | None = None
-    t_launch_s: float = 0.0
-    search_route: np.ndarray | None = None
-    looks: dict[int, list[tuple[float, float]]] = field(default_factory=dict)  # own looks
-    # planner view: row -> (target, t_assigned) and row -> last reported (pos, course, task)
-    assigned: dict[int, tuple[int, float]] = field(default_factory=dict)
-    known: dict[int, tuple[np.ndarray, float, int, str | None]] = field(default_factory=Known)
-    pending_reports: dict[int, tuple[float, dict]] = field(default_factory=dict)
-    attempts: dict[int, int] = field(default_factory=dict)
-    failed: set[tuple[int, int]] = field(default_factory=set)  # (row, target) look plans failed
-    abandoned: set[int] = field(default_factory=set)
-    returning: bool = False  # flying to the recovery point (takes no tasks)
-    t_landed_s: float | None = None  # when it was recovered (its battery stops draining)
-
-    def has(self, role: str) -> bool:
-        return role in self.spec.roles
-
-    @property
-    def searcher(self) -> bool:
-        return "search" in self.spec.roles
-
-    @property
-    def looker(self) -> bool:
-        return not LOOK_ROLES.isdisjoint(self.spec.roles)
 
 
 def road_axis(road_geom, xy: np.ndarray, radius_m: float = 40.0):
@@ -197,7 +91,7 @@ def road_axis(road_geom, xy: np.ndarray, radius_m: float = 40.0):
     return float(np.mod(np.degrees(np.arctan2(u[0], u[1])), 180.0)), foot
 
 
-class MissionLoop(Stepping):
+class MissionLoop(Stepping, Messaging, Planning):
     """One mission run (owns the simulation, the comms and the logs). See the module docs.
 
     Args:
@@ -382,11 +276,6 @@ class MissionLoop(Stepping):
         rec.update(extra)
         self.events.append(rec)
 
-    def send(self, src: Agent | str, dst: str, mtype: str, payload: dict) -> None:
-        sid = src if isinstance(src, str) else src.id
-        # no copy of the payload: no caller changes one once sent, nor does _handle
-        self.comms.send(self.t, sid, dst, mtype, payload, share_payload=True)
-
     # --- guidance -------------------------------------------------------------------------
     def _guidance(self) -> Commands:
         n = len(self.agents)
@@ -541,134 +430,6 @@ class MissionLoop(Stepping):
         self.event(name, a.id, a.task.target if a.task else None, x_m=round(x, 3),
                    y_m=round(y, 3), z_m=round(z, 3), **extra)
         a.task = None
-
-    def _comms_update(self) -> None:
-        c = self.comms
-        # The nodes' positions are rows of one array, copied from the state once a step.
-        np.copyto(self._comms_pos, self.sim.y[:, :3])  # c.positions holds its row views
-        key = self.phase.tobytes()
-        if key != self._comms_key:  # the live nodes changed with the phases: fresh copies
-            nodes = self._comms_nodes.get(key)
-            if nodes is None:
-                relays = [a.id for a in self.agents
-                          if a.has("relay") and self.phase[a.row] == FLYING]
-                # A stowed vehicle talks to its carrier by wire: no radio node of its own.
-                alive = {"ground"} | {a.id for a in self.agents if self.phase[a.row] == FLYING}
-                nodes = self._comms_nodes[key] = (relays, alive)
-            # copies: the loop edits the live set as vehicles end or launch (which changes
-            # the phases, so the next update copies afresh)
-            c.relays = list(nodes[0])
-            c.alive = set(nodes[1])
-            self._comms_key = key
-        c.moved()
-        if self.t + 1e-9 >= self.next_link_s:
-            self.next_link_s = self.t + 1.0
-            for a in self.agents:
-                if self.phase[a.row] != FLYING:
-                    continue
-                up = c.connected(a.id, "ground")
-                if self.link_up[a.id] is not None and up != self.link_up[a.id]:
-                    self.event("link_restored" if up else "link_lost", a.id)
-                self.link_up[a.id] = up
-
-    # --- messages -------------------------------------------------------------------------
-    def _target_of(self, tid: str) -> int:
-        """Index of target id ``tid`` (``targets.ids.index``, from a table)."""
-        j = self._target_row.get(tid)
-        return self.targets.ids.index(tid) if j is None else j
-
-    def _agent(self, vid: str) -> Agent | None:
-        return self._agent_by_id.get(vid)
-
-    def _adopt(self, who: str, j: int, epoch: int, state: int, est=None) -> bool:
-        changed = self.beliefs.adopt(who, j, epoch, state)
-        if est is not None and who != "ground" and j not in self.estimate[who]:
-            self.estimate[who][j] = np.asarray(est, float)
-        return changed
-
-    def _handle(self, msg) -> None:
-        p = msg.payload
-        dst = msg.dst
-        if msg.type in ("designation", "target_status"):
-            j = self._target_of(p["target"])
-            changed = self._adopt(dst, j, p["epoch"], self.machine.index(p["state"]),
-                                  p.get("estimate"))
-            if "reported_type" in p and dst != "ground":
-                self.reported_type[j] = max(self.reported_type[j], p["reported_type"])
-            if dst == "ground" and changed:
-                self._operator_learns(j, p)
-        elif msg.type == "identification":
-            j = self._target_of(p["target"])
-            self.send(dst, msg.src, "ack", {"target": p["target"]})
-            changed = self._adopt(dst, j, p["epoch"], self.machine.index(p["state"]))
-            if changed:
-                self._operator_learns(j, p)
-        elif msg.type == "ack":
-            a = self._agent(dst)
-            if a is not None:
-                a.pending_reports.pop(self._target_of(p["target"]), None)
-        elif msg.type == "atr_look" and dst != "ground":
-            j = self._target_of(p["target"])
-            # Reports are cumulative (every look of that vehicle on that target so far), so a
-            # lost report is made good by the next one.
-            store = self.look_store[dst].setdefault(j, {})
-            for k, (v, h) in enumerate(p["looks"]):
-                store[(p["by"], k)] = (float(v), float(h))
-            a = self._agent(dst)
-            if a is not None and a.has("process"):
-                self._process(a, j)
-        elif msg.type == "status":
-            a = self._agent(dst)
-            src = self._agent(msg.src)
-            if a is not None and src is not None:
-                tgt = -1 if p["task"] is None else self._target_of(p["task"])
-                # (the payload's position list as it is: the planner reads it as an array,
-                # and nothing changes a payload once sent)
-                a.known[src.row] = (p["pos"], p["course_deg"], tgt, p.get("kind"))
-                # Redundant central planning can give two vehicles the same task; the one
-                # with the later claim (ETA, then id) yields.
-                mine = a.task
-                if (mine is not None and tgt == mine.target and p.get("kind") == mine.kind
-                        and a.has("plan") and src.has("plan") and p.get("claim_s") is not None
-                        and (p["claim_s"], src.id) < (mine.claim_s, a.id)):
-                    self.event("task_yielded", a.id, mine.target, task=mine.kind, to=src.id)
-                    a.task = None
-                    self._free(a)
-        elif msg.type == "task":
-            a = self._agent(dst)
-            if (a is not None and a.task is None and self.phase[a.row] == FLYING
-                    and not a.returning):
-                j = self._target_of(p["target"])
-                if p.get("estimate") is not None:
-                    self._adopt(a.id, j, p["epoch"], self.machine.index(p["state"]),
-                                p["estimate"])
-                self._learn_looks(a, j, p.get("looks", []))
-                self._start_task(a, Task(j, p["kind"]))
-
-    def _operator_learns(self, j: int, p: dict) -> None:
-        """The ground's belief advanced: the operator's events."""
-        s = p["state"]
-        tid = self.targets.ids[j]
-        if s in ("identified", "classified"):
-            true_type = int(self.targets.type_number[j])
-            rep = int(p.get("reported_type", true_type))
-            self.t_reported[j] = self.t
-            name = ("identified" if s == "identified" else "classified") if rep == true_type \
-                else "misidentified"
-            self.event(name, p.get("by"), j, reported_type=rep, true_type=true_type)
-        elif s == "detected":
-            self.event("designation_received", p.get("by"), j)
-        else:
-            self.event(f"{s}_reported", p.get("by"), j, target_id=tid)
-
-    def _broadcast_state(self, a: Agent, j: int, **extra: Any) -> None:
-        r = self.beliefs.row[a.id]
-        payload = {"target": self.targets.ids[j], "epoch": int(self.beliefs.epoch[r, j]),
-                   "state": self.machine.states[self.beliefs.state[r, j]], "by": a.id, **extra}
-        est = self.estimate[a.id].get(j)
-        if est is not None:
-            payload["estimate"] = [round(float(v), 3) for v in est]
-        self.send(a, "all", "target_status", payload)
 
     # --- sensing --------------------------------------------------------------------------
     def _build_sensing(self) -> None:
@@ -1143,241 +904,6 @@ class MissionLoop(Stepping):
             "target": self.targets.ids[j], "by": a.id,
             "epoch": int(self.beliefs.epoch[self.beliefs.row[a.id], j]),
             "state": self.machine.states[self.beliefs.of(a.id)[j]]})
-
-    def _status(self) -> None:
-        """Every flying vehicle's status to the flying planners and the ground (one payload
-        per vehicle, shared by its copies: nothing changes a payload once sent)."""
-        phase = self.phase.tolist()
-        flying = [a for a in self.agents if phase[a.row] == FLYING]
-        if not flying:
-            return
-        planners = [p.id for p in flying if p.has("plan")]
-        y = self.sim.y
-        rows = [a.row for a in flying]
-        # the round's courses in one call: the same bits as numpy's per-row arctan2
-        courses = np.degrees(np.arctan2(y[rows, 3], y[rows, 4])).tolist()
-        send_many = self.comms.send_many
-        for a, (x, yn, z), course in zip(flying, y[rows, :3].tolist(), courses, strict=True):
-            dsts = [pid for pid in planners if pid != a.id]
-            dsts.append("ground")  # the operator's situational picture (relayed if need be)
-            send_many(self.t, a.id, dsts, "status", self._payload_of(a, x, yn, z, course),
-                      share_payload=True)
-
-    def _status_payload(self, a: Agent) -> dict[str, Any]:
-        y = self.sim.y
-        r = a.row
-        x, yn, z = y[r, :3].tolist()
-        return self._payload_of(a, x, yn, z, float(np.degrees(np.arctan2(y[r, 3], y[r, 4]))))
-
-    def _payload_of(self, a: Agent, x: float, y: float, z: float,
-                    course_deg: float) -> dict[str, Any]:
-        t = a.task
-        return {"pos": [round(x, 3), round(y, 3), round(z, 3)],
-                "course_deg": round(course_deg, 3),
-                "task": None if t is None else self.targets.ids[t.target],
-                "kind": ("recover" if a.returning else None) if t is None else t.kind,
-                "claim_s": None if t is None or not math.isfinite(t.claim_s)
-                else round(t.claim_s, 6)}
-
-    # --- planning -------------------------------------------------------------------------
-    def _eta(self, pos_xy, course_deg: float, spec: VehicleSpec, j: int, est,
-             heading_deg: float, kind: str) -> float:
-        if kind == "attack":
-            return float(np.hypot(*(np.asarray(est) - pos_xy))) / spec.speed_m_s
-        cands = bh.candidate_headings(heading_deg, float(self.targets.length_m[j]),
-                                      float(self.targets.width_m[j]), self.road_dir[j])
-        best = min(path_to_standoff(pos_xy, course_deg, est, float(h), spec.look_in_m,
-                                    spec.turn_radius_m).length_m for h in cands)
-        return (best + spec.look_in_m) / spec.speed_m_s
-
-    def _plan_key(self) -> tuple:
-        """What the planners' decisions depend on, for event-driven re-planning: their
-        beliefs about the targets, every vehicle's phase and whether it has a task, and what
-        each planner last heard of the others' tasks."""
-        rows = self._planner_rows
-        return (self.beliefs.state[rows].tobytes(), self.beliefs.epoch[rows].tobytes(),
-                self.phase.tobytes(), tuple([a.task is None for a in self.agents]),
-                tuple([x for p in self._planners for x in self._heard_of(p)]))
-
-    def _heard_of(self, p: Agent) -> tuple:
-        """``(planner id, row, task target, task kind)`` of what ``p`` knows, by row (kept
-        while ``p.known`` is unchanged)."""
-        known = p.known
-        version = getattr(known, "version", None)
-        cached = self._heard_cache.get(p.row)
-        if version is not None and cached is not None and cached[0] is known \
-                and cached[1] == version:
-            return cached[2]
-        out = tuple([(p.id, r, k[2], k[3]) for r, k in sorted(known.items())])
-        if version is not None:
-            self._heard_cache[p.row] = (known, version, out)
-        return out
-
-    def _plan(self) -> None:
-        idle = True
-        for p in self.agents:
-            if p.has("plan") and self.phase[p.row] == FLYING:
-                idle = self._plan_as(p) and idle
-        # Every planner found nothing to decide for reasons that hold until its plan key
-        # changes (no open task, no candidate, none able to take one; every assignment taken
-        # up, so none can time out): until then a periodic plan would be the same no-op (see
-        # _horizon).
-        self._plan_idle = idle
-
-    def _plan_as(self, p: Agent) -> bool:
-        """Plan as ``p``; returns whether it was idle for reasons only a change of its plan
-        key can undo (see :meth:`_plan`)."""
-        idle = True
-        m = self.m
-        st = self.beliefs.of(p.id)
-        # release assignments the vehicle never took up (a lost task message)
-        for row, (j, t0) in list(p.assigned.items()):
-            v = self.agents[row]
-            known_task = p.known.get(row, (None, None, -1, None))[2]
-            gone = self.phase[row] not in (FLYING, STOWED)
-            if v is p:
-                known_task = -1 if v.task is None else v.task.target
-            if gone or (self.t - t0 > m.planning.task_timeout_s and known_task != j):
-                p.assigned.pop(row)
-            elif known_task != j:
-                idle = False  # released once it times out: time alone changes the plan
-        def still_busy(k) -> bool:  # a reported task the target still needs
-            return k[2] >= 0 and self.machine.task_for(
-                int(st[k[2]]), self._classified_as_target(k[2])) == k[3]
-
-        busy_targets = {j for j, _ in p.assigned.values()}
-        busy_targets |= {k[2] for k in p.known.values() if still_busy(k)}
-        tasks = []
-        for j in range(len(self.targets)):
-            kind = self.machine.task_for(int(st[j]), self._classified_as_target(j))
-            if kind is None or j in busy_targets or j in p.abandoned:
-                continue
-            tasks.append((j, kind))
-        if not tasks:
-            return idle
-        # candidate vehicles as the planner knows them
-        cands = []
-        for v in self.agents:
-            if v.row in p.assigned:
-                continue
-            if self.phase[v.row] == STOWED and v.carrier == p.row:
-                y = self.sim.y[p.row]
-                cands.append((v, y[:2].copy(), float(np.degrees(np.arctan2(y[3], y[4])))))
-            elif self.phase[v.row] == FLYING and (v is p or v.row in p.known):
-                if v is p:
-                    if v.task is not None:
-                        continue
-                    y = self.sim.y[v.row]
-                    cands.append((v, y[:2].copy(), float(np.degrees(np.arctan2(y[3], y[4])))))
-                else:
-                    pos, course, _tk, kind = p.known[v.row]
-                    if kind == "recover" or still_busy(p.known[v.row]) or (v.has("search")
-                                                      and m.task_order == "counter"):
-                        continue
-                    cands.append((v, np.asarray(pos)[:2], float(course)))
-        if not cands:
-            return idle
-        eta = np.full((len(cands), len(tasks)), np.inf)
-        for i, (v, pos, course) in enumerate(cands):
-            for k, (j, kind) in enumerate(tasks):
-                if kind not in v.spec.roles or (v.row, j) in p.failed:
-                    continue
-                idle = False  # an ETA: what follows depends on where the vehicles are
-                eta[i, k] = self._eta(pos, course, v.spec, j, self._target_estimate(p, j),
-                                      self._heading_estimate(p, j), kind)
-        if m.assignment != "auction" and not np.isfinite(eta).any():
-            return idle  # no candidate can take any task: both solvers assign nothing
-        value = np.array([self._task_value(j, kind) for j, kind in tasks])
-        if m.assignment == "optimal":
-            assign = asg.optimal(asg.benefits(eta, value, m.planning.value_time_s))
-        elif m.assignment == "iterative":
-            assign = asg.iterative_freezing(eta, value, m.planning.value_time_s).first
-        else:
-            def deliver(i: int, rnd: int) -> bool:
-                v = cands[i][0]
-                if v is p or self.phase[v.row] == STOWED:
-                    return True  # on board: no radio
-                return self.comms.send(self.t, v.id, p.id, "bid", {"round": rnd})[0].status \
-                    == "delivered"
-            res = asg.auction(asg.benefits(eta, value, m.planning.value_time_s),
-                              m.planning.auction_eps, deliver, max_rounds=200)
-            assign = res.assign
-        for i, k in enumerate(assign):
-            if k < 0:
-                continue
-            v, _pos, _course = cands[i]
-            j, kind = tasks[k]
-            self._assign(p, v, j, kind, float(eta[i, k]))
-        return False
-
-    def _task_value(self, j: int, kind: str) -> float:
-        if kind == "attack":
-            rep = int(self.reported_type[j])
-            rows = np.flatnonzero(self.targets.type_number == rep)
-            return float(self.targets.value[rows[0]]) if len(rows) else 1.0
-        return 1.0  # before identification the planner does not know the type's value
-
-    def _assign(self, p: Agent, v: Agent, j: int, kind: str, eta_s: float) -> None:
-        if v is not p and v.has("plan"):
-            return  # redundant central: that vehicle solves the same problem and flies its part
-        n_att = p.attempts.get(j, 0) + 1
-        if n_att > self.m.planning.max_attempts:
-            p.abandoned.add(j)
-            self.event("abandoned", p.id, j)
-            return
-        p.attempts[j] = n_att
-        p.assigned[v.row] = (j, self.t)
-        self.event("assigned", v.id, j, task=kind, by=p.id, eta_s=round(eta_s, 3))
-        r = self.beliefs.row[p.id]
-        if v is p:
-            if self.machine.name == "wide_area_search":
-                self._start_task(v, Task(j, kind, claim_s=eta_s))
-                # claim it at once, so a teammate that chose the same task can yield
-                for q in self.agents:
-                    if q is not v and q.has("plan") and self.phase[q.row] == FLYING:
-                        self.send(v, q.id, "status", self._status_payload(v))
-            return
-        # The looks the planner holds on the target go with the task, so that the vehicle plans
-        # its passes from the headings already seen, not only from its own looks.
-        known_looks = [[by, k, round(val, 9), round(h, 6)] for (by, k), (val, h)
-                       in sorted(self.look_store[p.id].get(j, {}).items()) if by != v.id]
-        if self.phase[v.row] == STOWED:
-            self._release(v, p)
-            self.estimate[v.id][j] = self._full_estimate(p, j)
-            self.beliefs.adopt(v.id, j, int(self.beliefs.epoch[r, j]),
-                               int(self.beliefs.state[r, j]))
-            self._learn_looks(v, j, known_looks)  # on board: no radio
-            self._start_task(v, Task(j, kind))
-            return
-        est = self._full_estimate(p, j)
-        self.send(p, v.id, "task", {"target": self.targets.ids[j], "kind": kind,
-                                    "epoch": int(self.beliefs.epoch[r, j]),
-                                    "state": self.machine.states[self.beliefs.state[r, j]],
-                                    "estimate": [round(float(x), 3) for x in est],
-                                    "looks": known_looks})
-
-    def _learn_looks(self, a: Agent, j: int, looks: list) -> None:
-        """Others' looks ``[[by, k, value, heading_deg], ...]`` on target j, into ``a``'s
-        store (what :meth:`_plan_pass` reads besides ``a``'s own looks)."""
-        store = self.look_store[a.id].setdefault(j, {})
-        for by, k, val, h in looks:
-            store[(str(by), int(k))] = (float(val), float(h))
-
-    def _release(self, v: Agent, carrier: Agent) -> None:
-        y = self.sim.y[carrier.row].copy()
-        y[2] -= 2.0  # dropped just below the carrier
-        y[10:13] = 0.0
-        self.sim.y[v.row] = y
-        self.sim.active[v.row] = True
-        self.sim.integ[v.row] = 0.0  # fresh autopilot integrators
-        self.phase[v.row] = FLYING
-        v.t_launch_s = self.t
-        self._t_launch[v.row] = self.t
-        self.prev_pos[v.row] = y[:3]
-        self.comms.alive.add(v.id)
-        self.comms.moved()
-        self.event("released", v.id, None, by=carrier.id, x_m=round(float(y[0]), 3),
-                   y_m=round(float(y[1]), 3), z_m=round(float(y[2]), 3))
 
     # --- logging --------------------------------------------------------------------------
     def record(self) -> None:

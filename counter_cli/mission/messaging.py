@@ -1,0 +1,186 @@
+"""The mission loop's messages: the comms update each step, sending, handling what arrives,
+and the status round (a mixin of :class:`counter_cli.mission.loop.MissionLoop`, working on its
+state; the message system itself is :mod:`counter_cli.mission.comms`)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from counter_cli.mission.agents import Agent, Task
+from counter_cli.mission.runfiles import PHASES
+
+FLYING = PHASES.index("flying")
+
+
+class Messaging:
+    """Message methods of the mission loop (see the module docstring)."""
+
+    def send(self, src: Agent | str, dst: str, mtype: str, payload: dict) -> None:
+        sid = src if isinstance(src, str) else src.id
+        # no copy of the payload: no caller changes one once sent, nor does _handle
+        self.comms.send(self.t, sid, dst, mtype, payload, share_payload=True)
+
+    def _comms_update(self) -> None:
+        c = self.comms
+        # The nodes' positions are rows of one array, copied from the state once a step.
+        np.copyto(self._comms_pos, self.sim.y[:, :3])  # c.positions holds its row views
+        key = self.phase.tobytes()
+        if key != self._comms_key:  # the live nodes changed with the phases: fresh copies
+            nodes = self._comms_nodes.get(key)
+            if nodes is None:
+                relays = [a.id for a in self.agents
+                          if a.has("relay") and self.phase[a.row] == FLYING]
+                # A stowed vehicle talks to its carrier by wire: no radio node of its own.
+                alive = {"ground"} | {a.id for a in self.agents if self.phase[a.row] == FLYING}
+                nodes = self._comms_nodes[key] = (relays, alive)
+            # copies: the loop edits the live set as vehicles end or launch (which changes
+            # the phases, so the next update copies afresh)
+            c.relays = list(nodes[0])
+            c.alive = set(nodes[1])
+            self._comms_key = key
+        c.moved()
+        if self.t + 1e-9 >= self.next_link_s:
+            self.next_link_s = self.t + 1.0
+            for a in self.agents:
+                if self.phase[a.row] != FLYING:
+                    continue
+                up = c.connected(a.id, "ground")
+                if self.link_up[a.id] is not None and up != self.link_up[a.id]:
+                    self.event("link_restored" if up else "link_lost", a.id)
+                self.link_up[a.id] = up
+
+    def _target_of(self, tid: str) -> int:
+        """Index of target id ``tid`` (``targets.ids.index``, from a table)."""
+        j = self._target_row.get(tid)
+        return self.targets.ids.index(tid) if j is None else j
+
+    def _agent(self, vid: str) -> Agent | None:
+        return self._agent_by_id.get(vid)
+
+    def _adopt(self, who: str, j: int, epoch: int, state: int, est=None) -> bool:
+        changed = self.beliefs.adopt(who, j, epoch, state)
+        if est is not None and who != "ground" and j not in self.estimate[who]:
+            self.estimate[who][j] = np.asarray(est, float)
+        return changed
+
+    def _handle(self, msg) -> None:
+        p = msg.payload
+        dst = msg.dst
+        if msg.type in ("designation", "target_status"):
+            j = self._target_of(p["target"])
+            changed = self._adopt(dst, j, p["epoch"], self.machine.index(p["state"]),
+                                  p.get("estimate"))
+            if "reported_type" in p and dst != "ground":
+                self.reported_type[j] = max(self.reported_type[j], p["reported_type"])
+            if dst == "ground" and changed:
+                self._operator_learns(j, p)
+        elif msg.type == "identification":
+            j = self._target_of(p["target"])
+            self.send(dst, msg.src, "ack", {"target": p["target"]})
+            changed = self._adopt(dst, j, p["epoch"], self.machine.index(p["state"]))
+            if changed:
+                self._operator_learns(j, p)
+        elif msg.type == "ack":
+            a = self._agent(dst)
+            if a is not None:
+                a.pending_reports.pop(self._target_of(p["target"]), None)
+        elif msg.type == "atr_look" and dst != "ground":
+            j = self._target_of(p["target"])
+            # Reports are cumulative (every look of that vehicle on that target so far), so a
+            # lost report is made good by the next one.
+            store = self.look_store[dst].setdefault(j, {})
+            for k, (v, h) in enumerate(p["looks"]):
+                store[(p["by"], k)] = (float(v), float(h))
+            a = self._agent(dst)
+            if a is not None and a.has("process"):
+                self._process(a, j)
+        elif msg.type == "status":
+            a = self._agent(dst)
+            src = self._agent(msg.src)
+            if a is not None and src is not None:
+                tgt = -1 if p["task"] is None else self._target_of(p["task"])
+                # (the payload's position list as it is: the planner reads it as an array,
+                # and nothing changes a payload once sent)
+                a.known[src.row] = (p["pos"], p["course_deg"], tgt, p.get("kind"))
+                # Redundant central planning can give two vehicles the same task; the one
+                # with the later claim (ETA, then id) yields.
+                mine = a.task
+                if (mine is not None and tgt == mine.target and p.get("kind") == mine.kind
+                        and a.has("plan") and src.has("plan") and p.get("claim_s") is not None
+                        and (p["claim_s"], src.id) < (mine.claim_s, a.id)):
+                    self.event("task_yielded", a.id, mine.target, task=mine.kind, to=src.id)
+                    a.task = None
+                    self._free(a)
+        elif msg.type == "task":
+            a = self._agent(dst)
+            if (a is not None and a.task is None and self.phase[a.row] == FLYING
+                    and not a.returning):
+                j = self._target_of(p["target"])
+                if p.get("estimate") is not None:
+                    self._adopt(a.id, j, p["epoch"], self.machine.index(p["state"]),
+                                p["estimate"])
+                self._learn_looks(a, j, p.get("looks", []))
+                self._start_task(a, Task(j, p["kind"]))
+
+    def _operator_learns(self, j: int, p: dict) -> None:
+        """The ground's belief advanced: the operator's events."""
+        s = p["state"]
+        tid = self.targets.ids[j]
+        if s in ("identified", "classified"):
+            true_type = int(self.targets.type_number[j])
+            rep = int(p.get("reported_type", true_type))
+            self.t_reported[j] = self.t
+            name = ("identified" if s == "identified" else "classified") if rep == true_type \
+                else "misidentified"
+            self.event(name, p.get("by"), j, reported_type=rep, true_type=true_type)
+        elif s == "detected":
+            self.event("designation_received", p.get("by"), j)
+        else:
+            self.event(f"{s}_reported", p.get("by"), j, target_id=tid)
+
+    def _broadcast_state(self, a: Agent, j: int, **extra: Any) -> None:
+        r = self.beliefs.row[a.id]
+        payload = {"target": self.targets.ids[j], "epoch": int(self.beliefs.epoch[r, j]),
+                   "state": self.machine.states[self.beliefs.state[r, j]], "by": a.id, **extra}
+        est = self.estimate[a.id].get(j)
+        if est is not None:
+            payload["estimate"] = [round(float(v), 3) for v in est]
+        self.send(a, "all", "target_status", payload)
+
+    def _status(self) -> None:
+        """Every flying vehicle's status to the flying planners and the ground (one payload
+        per vehicle, shared by its copies: nothing changes a payload once sent)."""
+        phase = self.phase.tolist()
+        flying = [a for a in self.agents if phase[a.row] == FLYING]
+        if not flying:
+            return
+        planners = [p.id for p in flying if p.has("plan")]
+        y = self.sim.y
+        rows = [a.row for a in flying]
+        # the round's courses in one call: the same bits as numpy's per-row arctan2
+        courses = np.degrees(np.arctan2(y[rows, 3], y[rows, 4])).tolist()
+        send_many = self.comms.send_many
+        for a, (x, yn, z), course in zip(flying, y[rows, :3].tolist(), courses, strict=True):
+            dsts = [pid for pid in planners if pid != a.id]
+            dsts.append("ground")  # the operator's situational picture (relayed if need be)
+            send_many(self.t, a.id, dsts, "status", self._payload_of(a, x, yn, z, course),
+                      share_payload=True)
+
+    def _status_payload(self, a: Agent) -> dict[str, Any]:
+        y = self.sim.y
+        r = a.row
+        x, yn, z = y[r, :3].tolist()
+        return self._payload_of(a, x, yn, z, float(np.degrees(np.arctan2(y[r, 3], y[r, 4]))))
+
+    def _payload_of(self, a: Agent, x: float, y: float, z: float,
+                    course_deg: float) -> dict[str, Any]:
+        t = a.task
+        return {"pos": [round(x, 3), round(y, 3), round(z, 3)],
+                "course_deg": round(course_deg, 3),
+                "task": None if t is None else self.targets.ids[t.target],
+                "kind": ("recover" if a.returning else None) if t is None else t.kind,
+                "claim_s": None if t is None or not math.isfinite(t.claim_s)
+                else round(t.claim_s, 6)}

@@ -1,0 +1,220 @@
+"""The mission loop's planning: the re-plan key, each planner's assignment of free vehicles
+to open tasks, and what an assignment does (a task message, or a release from the carrier).
+A mixin of :class:`counter_cli.mission.loop.MissionLoop`, working on its state; the solvers
+are :mod:`counter_cli.mission.assignment`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from counter_cli.mission import assignment as asg
+from counter_cli.mission import behaviours as bh
+from counter_cli.mission.agents import Agent, Task
+from counter_cli.mission.dubins import path_to_standoff
+from counter_cli.mission.mission_file import VehicleSpec
+from counter_cli.mission.runfiles import PHASES
+
+STOWED, FLYING = PHASES.index("stowed"), PHASES.index("flying")
+
+
+class Planning:
+    """Planning methods of the mission loop (see the module docstring)."""
+
+    def _eta(self, pos_xy, course_deg: float, spec: VehicleSpec, j: int, est,
+             heading_deg: float, kind: str) -> float:
+        if kind == "attack":
+            return float(np.hypot(*(np.asarray(est) - pos_xy))) / spec.speed_m_s
+        cands = bh.candidate_headings(heading_deg, float(self.targets.length_m[j]),
+                                      float(self.targets.width_m[j]), self.road_dir[j])
+        best = min(path_to_standoff(pos_xy, course_deg, est, float(h), spec.look_in_m,
+                                    spec.turn_radius_m).length_m for h in cands)
+        return (best + spec.look_in_m) / spec.speed_m_s
+
+    def _plan_key(self) -> tuple:
+        """What the planners' decisions depend on, for event-driven re-planning: their
+        beliefs about the targets, every vehicle's phase and whether it has a task, and what
+        each planner last heard of the others' tasks."""
+        rows = self._planner_rows
+        return (self.beliefs.state[rows].tobytes(), self.beliefs.epoch[rows].tobytes(),
+                self.phase.tobytes(), tuple([a.task is None for a in self.agents]),
+                tuple([x for p in self._planners for x in self._heard_of(p)]))
+
+    def _heard_of(self, p: Agent) -> tuple:
+        """``(planner id, row, task target, task kind)`` of what ``p`` knows, by row (kept
+        while ``p.known`` is unchanged)."""
+        known = p.known
+        version = getattr(known, "version", None)
+        cached = self._heard_cache.get(p.row)
+        if version is not None and cached is not None and cached[0] is known \
+                and cached[1] == version:
+            return cached[2]
+        out = tuple([(p.id, r, k[2], k[3]) for r, k in sorted(known.items())])
+        if version is not None:
+            self._heard_cache[p.row] = (known, version, out)
+        return out
+
+    def _plan(self) -> None:
+        idle = True
+        for p in self.agents:
+            if p.has("plan") and self.phase[p.row] == FLYING:
+                idle = self._plan_as(p) and idle
+        # Every planner found nothing to decide for reasons that hold until its plan key
+        # changes (no open task, no candidate, none able to take one; every assignment taken
+        # up, so none can time out): until then a periodic plan would be the same no-op (see
+        # _horizon).
+        self._plan_idle = idle
+
+    def _plan_as(self, p: Agent) -> bool:
+        """Plan as ``p``; returns whether it was idle for reasons only a change of its plan
+        key can undo (see :meth:`_plan`)."""
+        idle = True
+        m = self.m
+        st = self.beliefs.of(p.id)
+        # release assignments the vehicle never took up (a lost task message)
+        for row, (j, t0) in list(p.assigned.items()):
+            v = self.agents[row]
+            known_task = p.known.get(row, (None, None, -1, None))[2]
+            gone = self.phase[row] not in (FLYING, STOWED)
+            if v is p:
+                known_task = -1 if v.task is None else v.task.target
+            if gone or (self.t - t0 > m.planning.task_timeout_s and known_task != j):
+                p.assigned.pop(row)
+            elif known_task != j:
+                idle = False  # released once it times out: time alone changes the plan
+        def still_busy(k) -> bool:  # a reported task the target still needs
+            return k[2] >= 0 and self.machine.task_for(
+                int(st[k[2]]), self._classified_as_target(k[2])) == k[3]
+
+        busy_targets = {j for j, _ in p.assigned.values()}
+        busy_targets |= {k[2] for k in p.known.values() if still_busy(k)}
+        tasks = []
+        for j in range(len(self.targets)):
+            kind = self.machine.task_for(int(st[j]), self._classified_as_target(j))
+            if kind is None or j in busy_targets or j in p.abandoned:
+                continue
+            tasks.append((j, kind))
+        if not tasks:
+            return idle
+        # candidate vehicles as the planner knows them
+        cands = []
+        for v in self.agents:
+            if v.row in p.assigned:
+                continue
+            if self.phase[v.row] == STOWED and v.carrier == p.row:
+                y = self.sim.y[p.row]
+                cands.append((v, y[:2].copy(), float(np.degrees(np.arctan2(y[3], y[4])))))
+            elif self.phase[v.row] == FLYING and (v is p or v.row in p.known):
+                if v is p:
+                    if v.task is not None:
+                        continue
+                    y = self.sim.y[v.row]
+                    cands.append((v, y[:2].copy(), float(np.degrees(np.arctan2(y[3], y[4])))))
+                else:
+                    pos, course, _tk, kind = p.known[v.row]
+                    if kind == "recover" or still_busy(p.known[v.row]) or (v.has("search")
+                                                      and m.task_order == "counter"):
+                        continue
+                    cands.append((v, np.asarray(pos)[:2], float(course)))
+        if not cands:
+            return idle
+        eta = np.full((len(cands), len(tasks)), np.inf)
+        for i, (v, pos, course) in enumerate(cands):
+            for k, (j, kind) in enumerate(tasks):
+                if kind not in v.spec.roles or (v.row, j) in p.failed:
+                    continue
+                idle = False  # an ETA: what follows depends on where the vehicles are
+                eta[i, k] = self._eta(pos, course, v.spec, j, self._target_estimate(p, j),
+                                      self._heading_estimate(p, j), kind)
+        if m.assignment != "auction" and not np.isfinite(eta).any():
+            return idle  # no candidate can take any task: both solvers assign nothing
+        value = np.array([self._task_value(j, kind) for j, kind in tasks])
+        if m.assignment == "optimal":
+            assign = asg.optimal(asg.benefits(eta, value, m.planning.value_time_s))
+        elif m.assignment == "iterative":
+            assign = asg.iterative_freezing(eta, value, m.planning.value_time_s).first
+        else:
+            def deliver(i: int, rnd: int) -> bool:
+                v = cands[i][0]
+                if v is p or self.phase[v.row] == STOWED:
+                    return True  # on board: no radio
+                return self.comms.send(self.t, v.id, p.id, "bid", {"round": rnd})[0].status \
+                    == "delivered"
+            res = asg.auction(asg.benefits(eta, value, m.planning.value_time_s),
+                              m.planning.auction_eps, deliver, max_rounds=200)
+            assign = res.assign
+        for i, k in enumerate(assign):
+            if k < 0:
+                continue
+            v, _pos, _course = cands[i]
+            j, kind = tasks[k]
+            self._assign(p, v, j, kind, float(eta[i, k]))
+        return False
+
+    def _task_value(self, j: int, kind: str) -> float:
+        if kind == "attack":
+            rep = int(self.reported_type[j])
+            rows = np.flatnonzero(self.targets.type_number == rep)
+            return float(self.targets.value[rows[0]]) if len(rows) else 1.0
+        return 1.0  # before identification the planner does not know the type's value
+
+    def _assign(self, p: Agent, v: Agent, j: int, kind: str, eta_s: float) -> None:
+        if v is not p and v.has("plan"):
+            return  # redundant central: that vehicle solves the same problem and flies its part
+        n_att = p.attempts.get(j, 0) + 1
+        if n_att > self.m.planning.max_attempts:
+            p.abandoned.add(j)
+            self.event("abandoned", p.id, j)
+            return
+        p.attempts[j] = n_att
+        p.assigned[v.row] = (j, self.t)
+        self.event("assigned", v.id, j, task=kind, by=p.id, eta_s=round(eta_s, 3))
+        r = self.beliefs.row[p.id]
+        if v is p:
+            if self.machine.name == "wide_area_search":
+                self._start_task(v, Task(j, kind, claim_s=eta_s))
+                # claim it at once, so a teammate that chose the same task can yield
+                for q in self.agents:
+                    if q is not v and q.has("plan") and self.phase[q.row] == FLYING:
+                        self.send(v, q.id, "status", self._status_payload(v))
+            return
+        # The looks the planner holds on the target go with the task, so that the vehicle plans
+        # its passes from the headings already seen, not only from its own looks.
+        known_looks = [[by, k, round(val, 9), round(h, 6)] for (by, k), (val, h)
+                       in sorted(self.look_store[p.id].get(j, {}).items()) if by != v.id]
+        if self.phase[v.row] == STOWED:
+            self._release(v, p)
+            self.estimate[v.id][j] = self._full_estimate(p, j)
+            self.beliefs.adopt(v.id, j, int(self.beliefs.epoch[r, j]),
+                               int(self.beliefs.state[r, j]))
+            self._learn_looks(v, j, known_looks)  # on board: no radio
+            self._start_task(v, Task(j, kind))
+            return
+        est = self._full_estimate(p, j)
+        self.send(p, v.id, "task", {"target": self.targets.ids[j], "kind": kind,
+                                    "epoch": int(self.beliefs.epoch[r, j]),
+                                    "state": self.machine.states[self.beliefs.state[r, j]],
+                                    "estimate": [round(float(x), 3) for x in est],
+                                    "looks": known_looks})
+
+    def _learn_looks(self, a: Agent, j: int, looks: list) -> None:
+        """Others' looks ``[[by, k, value, heading_deg], ...]`` on target j, into ``a``'s
+        store (what :meth:`_plan_pass` reads besides ``a``'s own looks)."""
+        store = self.look_store[a.id].setdefault(j, {})
+        for by, k, val, h in looks:
+            store[(str(by), int(k))] = (float(val), float(h))
+
+    def _release(self, v: Agent, carrier: Agent) -> None:
+        y = self.sim.y[carrier.row].copy()
+        y[2] -= 2.0  # dropped just below the carrier
+        y[10:13] = 0.0
+        self.sim.y[v.row] = y
+        self.sim.active[v.row] = True
+        self.sim.integ[v.row] = 0.0  # fresh autopilot integrators
+        self.phase[v.row] = FLYING
+        v.t_launch_s = self.t
+        self._t_launch[v.row] = self.t
+        self.prev_pos[v.row] = y[:3]
+        self.comms.alive.add(v.id)
+        self.comms.moved()
+        self.event("released", v.id, None, by=carrier.id, x_m=round(float(y[0]), 3),
+                   y_m=round(float(y[1]), 3), z_m=round(float(y[2]), 3))
