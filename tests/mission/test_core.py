@@ -127,3 +127,32 @@ def test_message_kinds(world):
     assert loop._message_kind(ack) == _MSG_NOW
     loop.comms.alive.discard(suav.id)
     assert loop._message_kind(status(suav.id, other, "identify")) == _MSG_NOOP
+
+
+def test_behaviour_trips_are_conservative():
+    """The core hands a step back whenever the loop's own tests might act: at or inside the
+    radius (and a hair outside it), never well outside; the battery test as the loop's."""
+    import numpy as np
+
+    y = np.zeros((3, 13))
+    y[:, 0] = [100.0, 100.0 * (1 + 1e-12), 100.0 * (1 + 1e-6)]  # east of the point (0, 0)
+    prox_xy = np.zeros((3, 2))
+    off = np.zeros(3, dtype=np.bool_)
+    none = np.full(3, -1.0)
+
+    def trip(flying, prox_r, rec_on, t_s=0.0, endurance_s=1000.0):
+        return cq._behaviour_trip(t_s, y, flying, prox_xy, prox_r, rec_on, np.zeros(2),
+                                  np.full(3, endurance_s), np.zeros(3), np.full(3, 10.0), 60.0)
+
+    for row, expect in ((0, True), (1, True), (2, False)):
+        flying = np.zeros(3, dtype=np.bool_)
+        flying[row] = True
+        r = np.full(3, -1.0)
+        r[row] = 100.0
+        assert trip(flying, r, off) is expect
+        assert trip(np.zeros(3, dtype=np.bool_), r, off) is False  # not flying: no trip
+    # battery: 100 m at 10 m/s plus a 60 s reserve is 70 s
+    flying = np.array([True, False, False])
+    rec = np.array([True, False, False])
+    assert trip(flying, none, rec, t_s=900.0) is False  # 100 s left
+    assert trip(flying, none, rec, t_s=930.0) is True  # 70 s left: the loop would act
