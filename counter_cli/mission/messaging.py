@@ -67,8 +67,10 @@ class Messaging:
         return changed
 
     def _handle(self, msg) -> None:
-        p = msg.payload
         dst = msg.dst
+        if dst == "ground" and msg.type == "status":
+            return  # the operator's situational picture: nothing to decide (most messages)
+        p = msg.payload
         if msg.type in ("designation", "target_status"):
             j = self._target_of(p["target"])
             changed = self._adopt(dst, j, p["epoch"], self.machine.index(p["state"]),

@@ -293,8 +293,7 @@ class Stepping:
         if stage <= S_MSG:
             self._comms_update()
             for msg in self.comms.due(self.t):
-                if msg.dst != "ground" or msg.type != "status":  # (those change nothing)
-                    self._handle(msg)
+                self._handle(msg)
             # the core takes the sensing on unless planning is due this step anyway (then
             # Python goes on: cheaper than a round trip)
             if hand_back and not self._timed_due():
@@ -304,8 +303,7 @@ class Stepping:
             # a planning step can be due (see _horizon), and this step may plan on an event.
             # Handled now, in order, as the message stage would have.
             for msg in self.comms.due(self.t):
-                if msg.dst != "ground" or msg.type != "status":
-                    self._handle(msg)
+                self._handle(msg)
         if stage <= S_SENSE:
             self._sense()
         elif stage == S_SENSE_APPLY:
