@@ -196,8 +196,7 @@ def test_mission_stage_is_stale_when_a_file_its_mission_names_changes(tmp_path, 
         shutil.copytree(ROOT / "assets" / sub, tmp_path / "assets" / sub)
     for name in ("city.glb", "roads.geojson", "targets.geojson"):
         (tmp_path / name).write_text(name)  # only hashed here, never read
-    p = tmp_path / "p.toml"
-    p.write_text(textwrap.dedent("""
+    p = write_pipeline(tmp_path, """
         schema_version = 1
         name = "m"
 
@@ -210,7 +209,7 @@ def test_mission_stage_is_stale_when_a_file_its_mission_names_changes(tmp_path, 
         city = "city.glb"
         roads = "roads.geojson"
         targets = "targets.geojson"
-    """))
+    """)
     pipeline = pl.load_pipeline(p)
     stage = pipeline.stages["run"]
     runner = pl._Runner(pipeline, tmp_path / "out")

@@ -1,5 +1,5 @@
 """The segment test visits only the grid cells a segment passes through, and answers exactly
-as visiting every cell of its bounding box did (the reference, kept here)."""
+as testing every building does (the reference here: no grid at all)."""
 
 from __future__ import annotations
 
@@ -13,41 +13,21 @@ from counter_cli.sensors.los import LineOfSight, _hits_building, _segments_block
 
 
 @numba.njit
-def bbox_blocked(org, end, tri, bx, start, grid, cell_start, cell_items, tol, out):
-    """The former traversal: every cell of the segment's x-y bounding box."""
-    x0, y0, cell = grid[0], grid[1], grid[2]
-    nx, ny = int(grid[3]), int(grid[4])
-    stamp = np.full(bx.shape[0], -1, np.int64)
-    for r in range(org.shape[0]):
-        ox, oy, oz = org[r, 0], org[r, 1], org[r, 2]
-        dx, dy, dz = end[r, 0] - ox, end[r, 1] - oy, end[r, 2] - oz
-        length = np.sqrt(dx * dx + dy * dy + dz * dz)
-        out[r] = False
-        if length <= 2.0 * tol:
-            continue
-        t_lo = tol / length
-        t_hi = 1.0 - t_lo
-        i0 = max(int(np.floor((min(ox, ox + dx) - x0) / cell)), 0)
-        i1 = min(int(np.floor((max(ox, ox + dx) - x0) / cell)), nx - 1)
-        j0 = max(int(np.floor((min(oy, oy + dy) - y0) / cell)), 0)
-        j1 = min(int(np.floor((max(oy, oy + dy) - y0) / cell)), ny - 1)
-        blocked = False
-        for j in range(j0, j1 + 1):
-            for i in range(i0, i1 + 1):
-                c = j * nx + i
-                for s in range(cell_start[c], cell_start[c + 1]):
-                    b = cell_items[s]
-                    if stamp[b] == r:
-                        continue
-                    stamp[b] = r
-                    if _hits_building(ox, oy, oz, dx, dy, dz, t_lo, t_hi, tri, bx, start, b):
-                        blocked = True
-                        break
-                if blocked:
-                    break
-            if blocked:
-                break
-        out[r] = blocked
+def _any_building(o, d, t_lo, tri, bx, start):
+    for b in range(bx.shape[0]):
+        if _hits_building(o[0], o[1], o[2], d[0], d[1], d[2], t_lo, 1.0 - t_lo, tri, bx, start,
+                          b):
+            return True
+    return False
+
+
+def every_building_blocked(org, end, tri, bx, start, tol):
+    """The answer without any grid: every building's slab and triangle test (the cells only
+    choose which buildings need the test); segments within twice ``tol`` are never blocked."""
+    d = end - org
+    length = np.sqrt((d * d).sum(axis=1))
+    return np.array([bool(n > 2.0 * tol) and _any_building(o, v, tol / n, tri, bx, start)
+                     for o, v, n in zip(org, d, length, strict=True)])
 
 
 def dense_city(rng: np.random.Generator) -> City:
@@ -86,7 +66,7 @@ def segments(rng: np.random.Generator, corners: np.ndarray, grid: np.ndarray, k:
     return np.ascontiguousarray(org), np.ascontiguousarray(end)
 
 
-def test_cells_on_the_path_answer_as_the_bounding_box():
+def test_cells_on_the_path_answer_as_every_building():
     rng = np.random.default_rng(11)
     city = dense_city(rng)
     los = LineOfSight(city, backend="numba")
@@ -95,10 +75,9 @@ def test_cells_on_the_path_answer_as_the_bounding_box():
                               city.buildings])
     org, end = segments(rng, corners, grid, 12_000)
     got = np.zeros(len(org), np.bool_)
-    want = np.zeros(len(org), np.bool_)
-    args = (los._tri, los._box, los._start, grid, cell_start, cell_items, los.tol_m)
-    _segments_blocked(org, end, *args, got)
-    bbox_blocked(org, end, *args, want)
+    _segments_blocked(org, end, los._tri, los._box, los._start, grid, cell_start, cell_items,
+                      los.tol_m, got)
+    want = every_building_blocked(org, end, los._tri, los._box, los._start, los.tol_m)
     assert 0.2 < want.mean() < 0.9  # both answers occur
     assert np.array_equal(got, want)
     # and through the public entry point (the roof shortcut first)
