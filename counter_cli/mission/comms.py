@@ -12,7 +12,10 @@ time sent and the time it becomes active, from a per-link delay plus a per-type 
 * when the direct hop is impossible and relaying is on, the message goes through the first
   relay node (a flying vehicle with the ``relay`` role, in id order) that both ends can reach;
 * each hop is lost with ``loss_probability``, drawn from the comms generator (one draw per hop,
-  in send order, so the draws depend only on the seed and the message sequence);
+  in send order, so the draws depend only on the seed and the message sequence). The
+  generator is this consumer's own, so its uniforms are drawn a block at a time
+  (:meth:`Comms.uniforms`): the same values in the same order as one draw per hop, shared
+  with the compiled status round (:mod:`counter_cli.mission.comms_core`);
 * the message becomes active at ``t_sent + sum(hop latencies) + type_latency_s[type]``.
 
 Geometry is evaluated at the time of sending (links change slowly against latencies of tenths
@@ -46,6 +49,10 @@ _F64 = np.dtype(np.float64)
 # this margin both give the same answer.
 _RANGE_MARGIN = 1e-9
 _MISSING = object()
+# Uniforms drawn per block of the loss generator (``Generator.random(k)`` gives the values of
+# k single draws, in order).
+DRAW_BLOCK = 1024
+STATUS_CODES = (DELIVERED, LOST, NO_ROUTE)  # the compiled round's status codes, in order
 
 
 @dataclass(slots=True)
@@ -99,6 +106,58 @@ class Comms:
         self._routes: dict[tuple[str, str], tuple[str | None, int, float] | None] | None = None
         # (a, b) -> (link or None, squared range m^2 surely within, surely beyond, latency s)
         self._pairs: dict[tuple[str, str], tuple[Any, float, float, float]] = {}
+        self._u = np.empty(0)  # the block of loss uniforms; the next unused one at _u_next
+        self._u_list: list[float] = []
+        self._u_next = 0
+
+    def uniforms(self, at_least: int) -> np.ndarray:
+        """The block of loss uniforms with at least ``at_least`` unused from
+        :attr:`_u_next` on (the unused rest moved to the front of a new block when short);
+        whoever uses some advances ``_u_next`` past them."""
+        left = len(self._u) - self._u_next
+        if left < at_least:
+            fresh = self.rng.random(max(DRAW_BLOCK, 2 * at_least))
+            self._u = np.concatenate([self._u[self._u_next:], fresh])
+            self._u_list = self._u.tolist()
+            self._u_next = 0
+        return self._u
+
+    def _draw(self) -> float:
+        """The next loss uniform (the generator's next value)."""
+        i = self._u_next
+        if i >= len(self._u_list):
+            self.uniforms(1)
+            i = 0
+        self._u_next = i + 1
+        return self._u_list[i]
+
+    def node_tables(self, nodes: list[str]) -> tuple[np.ndarray, ...]:
+        """Per ordered pair of ``nodes`` (indices into the list): whether a link exists
+        ``(m, m) bool``, the squared ranges surely within and surely beyond ``(m, m)`` m^2, the
+        hop latency ``(m, m)`` s (for the compiled round; :meth:`_hop_now`'s own data)."""
+        m = len(nodes)
+        ok = np.zeros((m, m), dtype=np.bool_)
+        lo = np.full((m, m), -math.inf)
+        hi = np.full((m, m), math.inf)
+        lat = np.zeros((m, m))
+        for i, a in enumerate(nodes):
+            for j, b in enumerate(nodes):
+                pair = self._pairs.get((a, b)) or self._pair(a, b)
+                ok[i, j] = pair[0] is not None
+                lo[i, j], hi[i, j], lat[i, j] = pair[1], pair[2], pair[3]
+        return ok, lo, hi, lat
+
+    def log_sent(self, t_s: float, src: str, dst: str, mtype: str, payload: dict[str, Any],
+                 status: str, via: str | None, t_active_s: float | None) -> Message:
+        """Record a message whose route and loss were decided elsewhere (the compiled status
+        round): the next id, the log, and the queue when delivered."""
+        mid = self._next_id
+        self._next_id = mid + 1
+        msg = Message(mid, mtype, src, dst, float(t_s), t_active_s, status, via, payload)
+        if status == DELIVERED:
+            heapq.heappush(self._queue, (t_active_s, mid, msg))
+        self.log.append(msg)
+        return msg
 
     def moved(self) -> None:
         """Positions, relays or live nodes changed: forget the hop (and route) answers given so
@@ -254,7 +313,7 @@ class Comms:
         log = self.log
         src_alive = src in self.alive
         route_info = self._route_info
-        rand = self.rng.random
+        rand = self._draw
         loss = self.spec.loss_probability
         type_lat = self.spec.type_latency_s.get(mtype, 0.0)
         shared = (payload if payload is not None else {}) if share else None

@@ -10,12 +10,15 @@ as many steps as it may, and returns to Python at the first point where Python h
 
 * ``RET_HAZ``: after a step's dynamics, a vehicle ends (crash, battery) or the building test
   needs Embree; nothing of the hazards is committed (Python redoes them);
-* ``RET_MSG``: after a step's dynamics and hazards, when messages are due or the link check is
-  (the caller says at which step: ``msg_step``);
+* ``RET_MSG``: after a step's dynamics and hazards, when messages are due (the caller says at
+  which step: ``msg_step``), or the link check is and either is not run here (``io[IO_COMMS]``
+  off) or would change a link (:func:`.comms_core.link_check`), or status reports the core
+  sent wait for a planning step that has come (see ``MissionLoop._horizon``);
 * ``RET_SENSE``: after a step's sensing, when it has designations or looks to handle (or needs
   the numpy path: ``io[IO_TODO] < 0``, the memory untouched);
 * ``RET_TIMED``: before a step's behaviours, when the caller's ``timed_step`` has come
-  (status, planning or a report retry is due);
+  (planning or a report retry is due, or a status round the core does not run), or when a
+  due status round is left to Python (:func:`.comms_core.status_round`);
 * ``RET_BEHAV``: before a step's behaviours, when a vehicle is close enough to its attack aim
   or recovery point, or its battery low enough, that the behaviour would act;
 * ``RET_ROUTE``: after a complete step whose route following ended a route (a finished
@@ -37,6 +40,8 @@ import operator
 import numba
 import numpy as np
 
+from counter_cli.mission import comms_core as cc
+from counter_cli.mission.comms import STATUS_CODES
 from counter_cli.mission.hazards import after_dynamics
 from counter_cli.mission.record import record_row
 from counter_cli.mission.route_guidance import _follow
@@ -50,14 +55,24 @@ STOWED, FLYING = PHASES.index("stowed"), PHASES.index("flying")
 ENTRY_DYN, ENTRY_SENSE, ENTRY_GUIDE = 0, 1, 2
 RET_DONE, RET_HAZ, RET_MSG, RET_SENSE, RET_TIMED, RET_BEHAV, RET_ROUTE = range(7)
 # io (int64) slots: inputs, then what the call did
-IO_ENTRY, IO_MAX, IO_MSG_STEP, IO_TIMED_STEP, IO_K0 = range(5)  # inputs
+# inputs: the entry, most steps, the message and timed steps, the first log row, the run's
+# last step in this call (-1: beyond it), whether the link check and status round run here
+IO_ENTRY, IO_MAX, IO_MSG_STEP, IO_TIMED_STEP, IO_K0, IO_LAST, IO_COMMS = range(7)
 # outputs: steps completed, dynamics run, log rows written, the sensing count, the step
-# stopped in, whether a route's leg or end changed
-IO_STEPS, IO_DYN, IO_RECS, IO_TODO, IO_AT, IO_LEGS = range(5, 11)
-N_IO = 11
+# stopped in, whether a route's leg or end changed, status rounds and messages written
+IO_STEPS, IO_DYN, IO_RECS, IO_TODO, IO_AT, IO_LEGS, IO_ROUNDS, IO_MSGS = range(7, 15)
+IO_U = 15  # in and out: the next unused loss uniform
+N_IO = 16
 # fio (float64) slots: the recovery reserve (input), the simulation clock after the last
-# dynamics run (output)
-FIO_RESERVE_S, FIO_SIM_T = 0, 1
+# dynamics run (output); the next link check and status round (s, in and out), the status
+# period, the earliest activation of a status the core sent that waits for planning (in and
+# out), the loss probability and the status type latency (s)
+FIO_RESERVE_S, FIO_SIM_T, FIO_NEXT_LINK, FIO_NEXT_STATUS, FIO_STATUS_PERIOD = range(5)
+FIO_T_DEFER, FIO_LOSS, FIO_LAT_TYPE = range(5, 8)
+N_FIO = 8
+# the status round's buffers: messages and rounds one call may write
+MSG_CAP = 4096
+ROUNDS_CAP = 256
 
 
 @numba.njit(cache=True)
@@ -122,7 +137,11 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
               # the log (record.record_row)
               t_landed_s, footprints, sensor_on, target_state, target_atr, euler, b_time,
               b_x, b_y, b_z, b_roll, b_pitch, b_heading, b_air, b_batt, b_phase, b_on, b_fp,
-              b_state, b_atr):
+              b_state, b_atr,
+              # the link check and status round (comms_core)
+              agent_rows, plans, kinds, link_state, relays, relay_on, npos, alive, link_ok,
+              lo2, hi2, lat, los_on, u, m_src, m_dst, m_via, m_status, m_tact, m_round, r_t,
+              r_y):
     """Run up to ``io[IO_MAX]`` major steps (see the module docstring for where it stops).
 
     ``t_step[i]`` is the mission time at the end of step i of this call (the loop's rounded
@@ -141,6 +160,10 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
     io[IO_RECS] = 0
     io[IO_TODO] = 0
     io[IO_LEGS] = 0
+    io[IO_ROUNDS] = 0
+    io[IO_MSGS] = 0
+    comms_on = io[IO_COMMS] != 0
+    last_step = io[IO_LAST]
     n = y.shape[0]
     sim_t = sim_t0
     have_wind = False
@@ -167,6 +190,18 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
                 return RET_HAZ
             if i == msg_step:
                 return RET_MSG
+            if comms_on:
+                # status reports sent here that wait for a planning step (or the run's end)
+                if fio[FIO_T_DEFER] <= t + 1e-9 and (i == timed_step or i == last_step):
+                    return RET_MSG
+                if t + 1e-9 >= fio[FIO_NEXT_LINK]:
+                    cc.node_positions(y, npos)
+                    if not cc.link_check(agent_rows, flying, link_state, relays, relay_on,
+                                         npos, alive, link_ok, lo2, hi2, los_on, tri, box,
+                                         tstart, grid, cell_start, cell_items, cell_top,
+                                         tol):  # fmt: skip
+                        return RET_MSG
+                    fio[FIO_NEXT_LINK] = t + 1.0
         if entry <= ENTRY_SENSE:
             todo = _sense_step(y, flying, belief, searcher, looker, fp, ip, bp, lay, sf, si,
                                sb, slay)
@@ -178,6 +213,24 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
             if _behaviour_trip(t, y, flying, prox_xy, prox_r, rec_on, home_xy, endurance_s,
                                t_launch_s, speed_m_s, reserve_s):
                 return RET_BEHAV
+            if comms_on and t + 1e-9 >= fio[FIO_NEXT_STATUS]:
+                k = io[IO_ROUNDS]
+                if k >= r_t.shape[0]:
+                    return RET_TIMED
+                cc.node_positions(y, npos)
+                nm, used, t_def = cc.status_round(
+                    t, y, agent_rows, flying, plans, kinds, u, io[IO_U], fio[FIO_LOSS],
+                    fio[FIO_LAT_TYPE], io[IO_MSGS], m_src, m_dst, m_via, m_status, m_tact,
+                    m_round, k, r_t, r_y, relays, relay_on, npos, alive, link_ok, lo2, hi2,
+                    lat, los_on, tri, box, tstart, grid, cell_start, cell_items, cell_top, tol,
+                    fio[FIO_T_DEFER])  # fmt: skip
+                if nm < 0:
+                    return RET_TIMED
+                io[IO_MSGS] += nm
+                io[IO_U] += used
+                io[IO_ROUNDS] = k + 1
+                fio[FIO_T_DEFER] = t_def
+                fio[FIO_NEXT_STATUS] = t + fio[FIO_STATUS_PERIOD]
         # guidance: the loop's defaults for rows not flying, then the routes
         for r in range(n):
             alt_c[r] = alt_default[r]
@@ -233,8 +286,9 @@ class QuietCore:
         n = sim.fleet.n
         self.loop = loop
         self.io = np.zeros(N_IO, dtype=np.int64)
-        self.fio = np.zeros(2)
+        self.fio = np.zeros(N_FIO)
         self.fio[FIO_RESERVE_S] = loop.m.recovery.reserve_s
+        self._build_comms(loop)
         wind_args = empty_grid() if grid is None else (True, grid._vel, grid._geom, grid._prof)
         self._wind = (*wind_args, np.zeros((n, 3)), np.zeros((n, 3)),
                       np.zeros((n, NAIR)), np.zeros(n))
@@ -249,19 +303,105 @@ class QuietCore:
         self._held: tuple | None = None
         self._args: tuple = ()
 
+    def _build_comms(self, loop) -> None:
+        """The link check and status round's tables (:mod:`.comms_core`), and whether the
+        core runs them (:attr:`comms_on`): the links' line of sight must be the compiled test
+        (not Embree), the agents in row order."""
+        comms = loop.comms
+        agents = loop.agents
+        n = len(agents)
+        los = comms.los
+        scene = loop._scene  # (has_scene, tri, box, ..., tol, embree_min)
+        los_on = los is not None and los.n_triangles > 0
+        self.comms_on = (all(a.row == k for k, a in enumerate(agents))
+                         and not (los_on and scene[-1] <= 1))  # (Embree for one segment)
+        self.node_ids = [a.id for a in agents] + ["ground"]
+        link_ok, lo2, hi2, lat = comms.node_tables(self.node_ids)
+        self.npos = np.zeros((n + 1, 3))
+        self.npos[n] = np.asarray(comms.positions["ground"], dtype=np.float64)
+        self.alive = np.zeros(n + 1, dtype=np.bool_)
+        self.kinds = np.zeros((n, n + 1), dtype=np.int64)
+        self.link_state = np.zeros(n, dtype=np.int64)
+        self.plans = np.array([a.has("plan") for a in agents], dtype=np.bool_)
+        self._relay_rows = [a.row for a in agents if a.has("relay")]
+        self.relays = np.zeros(0, dtype=np.int64)
+        self._nodes_key: bytes | None = None
+        self.m_src, self.m_dst, self.m_via, self.m_status, self.m_round = (
+            np.zeros(MSG_CAP, dtype=np.int64) for _ in range(5))
+        self.m_tact = np.zeros(MSG_CAP)
+        self.r_t = np.zeros(ROUNDS_CAP)
+        self.r_y = np.zeros((ROUNDS_CAP, n, cc.Y_COLS))
+        self._comms = (np.arange(n, dtype=np.int64), self.plans, self.kinds, self.link_state,
+                       comms.spec.relay, self.npos, self.alive, link_ok, lo2, hi2, lat, los_on)
+        spec = comms.spec
+        self.fio[FIO_LOSS] = spec.loss_probability
+        self.fio[FIO_LAT_TYPE] = spec.type_latency_s.get("status", 0.0)
+        self.fio[FIO_STATUS_PERIOD] = loop.m.planning.status_period_s
+        # uniforms one call may need at most, were every round's every message relayed
+        self._u_need = 2 * n * (n + 1) * 32
+
+    def _comms_inputs(self) -> None:
+        """The link check and status round's inputs of this call: the live nodes and relays
+        (as the loop's comms update derives them from the phases), the last link states, how
+        each status would be handled, the clocks and the loss uniforms."""
+        lp = self.loop
+        key = lp.phase.tobytes()
+        if key != self._nodes_key:
+            flying = lp.phase == FLYING
+            self.alive[:-1] = flying
+            self.alive[-1] = True
+            self.relays = np.array([r for r in self._relay_rows if flying[r]], dtype=np.int64)
+            self._nodes_key = key
+        for a in lp.agents:
+            up = lp.link_up[a.id]
+            self.link_state[a.row] = -1 if up is None else int(up)
+        lp._status_kinds(self.kinds)
+        fio = self.fio
+        fio[FIO_NEXT_LINK] = lp.next_link_s
+        fio[FIO_NEXT_STATUS] = lp.next_status_s
+        fio[FIO_T_DEFER] = math.inf
+        lp.comms.uniforms(self._u_need)
+        self.io[IO_U] = lp.comms._u_next
+
     def call(self, entry: int, max_steps: int, msg_step: int, timed_step: int,
-             t_step: np.ndarray, sim_t0: float) -> int:
+             t_step: np.ndarray, sim_t0: float, last_step: int = -1) -> int:
         """One :func:`run_steps` call on the loop's current arrays; returns its code (the
-        counts are in :attr:`io`)."""
+        counts are in :attr:`io`). ``last_step``: the run's last step in this call, or -1."""
         lp = self.loop
         io = self.io
         io[IO_ENTRY] = entry
         io[IO_MAX] = max_steps
         io[IO_MSG_STEP] = msg_step
         io[IO_TIMED_STEP] = timed_step
+        io[IO_LAST] = last_step
+        io[IO_COMMS] = self.comms_on
         io[IO_K0] = lp.log.reserve(max_steps)
         np.equal(lp.phase, FLYING, out=self.flying)
+        if self.comms_on:
+            self._comms_inputs()
         return run_steps(self.io, self.fio, t_step, sim_t0, *self._arguments())
+
+    def sent(self) -> list[tuple[float, np.ndarray, list[tuple[int, int, int, str, float]]]]:
+        """The status rounds of the last call: ``(t_s, state (n, Y_COLS), messages)`` each,
+        messages as ``(sender row, receiver node, relay node or -1, status, t_active_s)`` in
+        send order."""
+        n_rounds = int(self.io[IO_ROUNDS])
+        n_msgs = int(self.io[IO_MSGS])
+        out = []
+        src = self.m_src[:n_msgs].tolist()
+        dst = self.m_dst[:n_msgs].tolist()
+        via = self.m_via[:n_msgs].tolist()
+        st = self.m_status[:n_msgs].tolist()
+        tact = self.m_tact[:n_msgs].tolist()
+        rnd = self.m_round[:n_msgs].tolist()
+        m = 0
+        for k in range(n_rounds):
+            msgs = []
+            while m < n_msgs and rnd[m] == k:
+                msgs.append((src[m], dst[m], via[m], STATUS_CODES[st[m]], tact[m]))
+                m += 1
+            out.append((float(self.r_t[k]), self.r_y[k], msgs))
+        return out
 
     def _arguments(self) -> tuple:
         """The arguments after ``sim_t0``, gathered again only when one of the loop's arrays
@@ -274,7 +414,7 @@ class QuietCore:
         held = (sim.y, forces.deflection_rad, forces.thrust_N, sim.surface_cmd,
                 sim.throttle_cmd, sim.integ, sim.crashed, sim.crash_time_s, sim.active,
                 lp.commands, lp.phase, lp.prev_pos, lp.prev_vel, lp.beliefs.state, lp.atr_best,
-                tg.packed()[0], tg._legs, b["time"])
+                tg.packed()[0], tg._legs, b["time"], lp.comms._u, self.relays)
         if self._held is not None and all(map(operator.is_, held, self._held)):
             return self._args
         cmd = lp.commands
@@ -297,5 +437,8 @@ class QuietCore:
             lp._euler_scratch,
             b["time"], b["x_m"], b["y_m"], b["z_m"], b["roll_deg"], b["pitch_deg"],
             b["heading_deg"], b["airspeed_mps"], b["battery_frac"], b["phase"], b["sensor_on"],
-            b["footprint_xy_m"], b["target_state"], b["target_atr"])
+            b["footprint_xy_m"], b["target_state"], b["target_atr"],
+            *self._comms[:4], self.relays, *self._comms[4:], lp.comms._u, self.m_src,
+            self.m_dst, self.m_via, self.m_status, self.m_tact, self.m_round, self.r_t,
+            self.r_y)
         return self._args

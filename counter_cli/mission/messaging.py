@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 
 from counter_cli.mission.agents import Agent, Task
+from counter_cli.mission.comms import DELIVERED
+from counter_cli.mission.comms_core import KIND_DEFER, KIND_NOOP, KIND_NOW
 from counter_cli.mission.runfiles import PHASES
 
 FLYING = PHASES.index("flying")
@@ -24,6 +26,23 @@ class Messaging:
         self.comms.send(self.t, sid, dst, mtype, payload, share_payload=True)
 
     def _comms_update(self) -> None:
+        """The message stage's comms work: the nodes' positions, live nodes and relays of
+        this step, then the link check when due."""
+        self._comms_nodes_now()
+        c = self.comms
+        if self.t + 1e-9 >= self.next_link_s:
+            self.next_link_s = self.t + 1.0
+            for a in self.agents:
+                if self.phase[a.row] != FLYING:
+                    continue
+                up = c.connected(a.id, "ground")
+                if self.link_up[a.id] is not None and up != self.link_up[a.id]:
+                    self.event("link_restored" if up else "link_lost", a.id)
+                self.link_up[a.id] = up
+
+    def _comms_nodes_now(self) -> None:
+        """The radio nodes as of the current state: positions, live nodes and relays; the
+        kept hop answers forgotten."""
         c = self.comms
         # The nodes' positions are rows of one array, copied from the state once a step.
         np.copyto(self._comms_pos, self.sim.y[:, :3])  # c.positions holds its row views
@@ -42,15 +61,6 @@ class Messaging:
             c.alive = set(nodes[1])
             self._comms_key = key
         c.moved()
-        if self.t + 1e-9 >= self.next_link_s:
-            self.next_link_s = self.t + 1.0
-            for a in self.agents:
-                if self.phase[a.row] != FLYING:
-                    continue
-                up = c.connected(a.id, "ground")
-                if self.link_up[a.id] is not None and up != self.link_up[a.id]:
-                    self.event("link_restored" if up else "link_lost", a.id)
-                self.link_up[a.id] = up
 
     def _target_of(self, tid: str) -> int:
         """Index of target id ``tid`` (``targets.ids.index``, from a table)."""
@@ -155,21 +165,77 @@ class Messaging:
     def _status(self) -> None:
         """Every flying vehicle's status to the flying planners and the ground (one payload
         per vehicle, shared by its copies: nothing changes a payload once sent)."""
+        sends = self._status_payloads(self.sim.y)
+        if not sends:
+            return
+        planners = [a.id for a, _p in sends if a.has("plan")]
+        send_many = self.comms.send_many
+        for a, payload in sends:
+            dsts = [pid for pid in planners if pid != a.id]
+            dsts.append("ground")  # the operator's situational picture (relayed if need be)
+            send_many(self.t, a.id, dsts, "status", payload, share_payload=True)
+
+    def _status_payloads(self, y: np.ndarray) -> list[tuple[Agent, dict[str, Any]]]:
+        """The status round's senders (the flying vehicles, in order) and their payloads, from
+        the state ``y (n, >= 5)`` (ENU position, east and north velocity)."""
         phase = self.phase.tolist()
         flying = [a for a in self.agents if phase[a.row] == FLYING]
         if not flying:
-            return
-        planners = [p.id for p in flying if p.has("plan")]
-        y = self.sim.y
+            return []
         rows = [a.row for a in flying]
         # the round's courses in one call: the same bits as numpy's per-row arctan2
         courses = np.degrees(np.arctan2(y[rows, 3], y[rows, 4])).tolist()
-        send_many = self.comms.send_many
-        for a, (x, yn, z), course in zip(flying, y[rows, :3].tolist(), courses, strict=True):
-            dsts = [pid for pid in planners if pid != a.id]
-            dsts.append("ground")  # the operator's situational picture (relayed if need be)
-            send_many(self.t, a.id, dsts, "status", self._payload_of(a, x, yn, z, course),
-                      share_payload=True)
+        return [(a, self._payload_of(a, x, yn, z, course))
+                for a, (x, yn, z), course in zip(flying, y[rows, :3].tolist(), courses,
+                                                  strict=True)]
+
+    def _rounds_from_core(self, rounds) -> None:
+        """Log the status rounds the quiet-step core ran (``QuietCore.sent``): each message
+        with its payload as :meth:`_status` builds it from the round's state, and the route,
+        loss and activation time the core decided."""
+        nodes = self._core.node_ids
+        log_sent = self.comms.log_sent
+        for t, y, msgs in rounds:
+            payload = {a.row: p for a, p in self._status_payloads(y)}
+            for s, d, via, status, t_act in msgs:
+                log_sent(t, nodes[s], nodes[d], "status", payload[s], status,
+                         None if via < 0 else nodes[via],
+                         t_act if status == DELIVERED else None)
+
+    def _status_kinds(self, out: np.ndarray) -> None:
+        """How each status of a round now would be handled (:meth:`_message_kind`), into
+        ``out (n, n + 1)`` by sender row and receiver node (the ground last): ``KIND_NOOP``
+        but for the flying planners' columns."""
+        out.fill(KIND_NOOP)
+        phase = self.phase
+        for p in self._planners:
+            if phase[p.row] != FLYING or self._agent(p.id) is not p:
+                continue
+            for s in self.agents:
+                if s.row == p.row or phase[s.row] != FLYING:
+                    continue
+                if self._agent(s.id) is not s:
+                    out[s.row, p.row] = KIND_NOW  # (a duplicate id: Python decides)
+                    continue
+                tgt, kind = self._status_task(s)
+                out[s.row, p.row] = self._status_kind(p, s, tgt, kind)
+
+    def _status_task(self, a: Agent) -> tuple[int, str | None]:
+        """The task target (index, -1: none) and kind a status of ``a`` reports, as its
+        receiver reads them from the payload."""
+        t = a.task
+        if t is None:
+            return -1, ("recover" if a.returning else None)
+        return self._target_of(self.targets.ids[t.target]), t.kind
+
+    def _status_kind(self, a: Agent, src: Agent, tgt: int, kind: str | None) -> int:
+        """How planner ``a`` would handle a status from ``src`` reporting task ``tgt, kind``:
+        deferred when it only refreshes the position and course ``a`` holds (see
+        :meth:`_message_kind`)."""
+        held = a.known.get(src.row)
+        if held is None or (a.has("plan") and src.has("plan")):
+            return KIND_NOW
+        return KIND_DEFER if held[2] == tgt and held[3] == kind else KIND_NOW
 
     def _status_payload(self, a: Agent) -> dict[str, Any]:
         y = self.sim.y

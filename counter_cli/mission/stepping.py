@@ -28,7 +28,7 @@ S_DYN, S_HAZ, S_MSG, S_SENSE, S_SENSE_APPLY, S_BEHAV, S_TIMED, S_GUIDE, S_END = 
 _CORE_ENTRY = {S_DYN: cq.ENTRY_DYN, S_SENSE: cq.ENTRY_SENSE, S_GUIDE: cq.ENTRY_GUIDE}
 _RET_STAGE = {cq.RET_HAZ: S_HAZ, cq.RET_MSG: S_MSG, cq.RET_SENSE: S_SENSE_APPLY,
               cq.RET_TIMED: S_BEHAV, cq.RET_BEHAV: S_BEHAV}
-_CORE_HORIZON = 256  # most steps one core call looks ahead
+_CORE_HORIZON = cq.ROUNDS_CAP  # most steps one core call looks ahead
 _MSG_NOW, _MSG_DEFER, _MSG_NOOP = range(3)  # how a queued message is handled
 
 
@@ -72,7 +72,8 @@ class Stepping:
             if core is not None and stage in _CORE_ENTRY and self._core_ready(stage == S_SENSE):
                 entry = _CORE_ENTRY[stage]
                 n, msg_step, timed_step = self._horizon(entry, max_steps - done)
-                ret = core.call(entry, n, msg_step, timed_step, self._t_ahead, self.sim.t)
+                ret = core.call(entry, n, msg_step, timed_step, self._t_ahead, self.sim.t,
+                                self._last_ahead)
                 self._after_core(ret)
                 done += int(core.io[cq.IO_STEPS])
                 if ret == cq.RET_DONE or ret == cq.RET_ROUTE:
@@ -132,7 +133,13 @@ class Stepping:
         dt = self.dt
         next_plan = self.next_plan_s
         next_status = self.next_status_s
-        next_link = self.next_link_s
+        # with the core's own link check and status round (QuietCore.comms_on) neither stops
+        # it by itself
+        in_core = self._core.comms_on
+        next_link = math.inf if in_core else self.next_link_s
+        if in_core:
+            next_status = math.inf
+        self._last_ahead = cap - 1 if run_end else -1
         idle = self._plan_idle
         replan = self.m.planning.replan_s
         skipped = self._plans_skipped
@@ -195,12 +202,23 @@ class Stepping:
                    for t0, _p in a.pending_reports.values())
 
     def _after_core(self, ret: int) -> None:
-        """The loop's clocks, log and routes after a core call."""
+        """The loop's clocks, log, messages and routes after a core call."""
         core = self._core
         io = core.io.tolist()
         self.t = float(self._t_ahead[io[cq.IO_AT]])
         if io[cq.IO_DYN]:
             self.sim.t = float(core.fio[cq.FIO_SIM_T])
+            if ret == cq.RET_SENSE or ret == cq.RET_TIMED or ret == cq.RET_BEHAV:
+                # Python goes on past this step's message stage, which the core ran: the
+                # radio nodes as that stage leaves them, for whatever Python sends now
+                self._comms_nodes_now()
+        if core.comms_on:
+            fio = core.fio
+            self.next_link_s = float(fio[cq.FIO_NEXT_LINK])
+            self.next_status_s = float(fio[cq.FIO_NEXT_STATUS])
+            self.comms._u_next = io[cq.IO_U]
+            if io[cq.IO_ROUNDS]:
+                self._rounds_from_core(core.sent())
         self.log.commit(io[cq.IO_RECS])
         at = io[cq.IO_AT]
         for i, t in self._plans_skipped:  # periodic plans the core's steps passed, idle
@@ -265,6 +283,7 @@ class Stepping:
         self._core = None
         self._core_routes: list = [None] * len(self.agents)
         self._t_ahead = np.zeros(_CORE_HORIZON)
+        self._last_ahead = -1  # the run's last step among them (-1: beyond)
         self._plans_skipped: list[tuple[int, float]] = []  # (step, time) of idle plans
         self._kind_memo: dict[int, tuple[int, int]] = {}  # message id -> (version, kind)
         wind = self.sim.wind_fn
