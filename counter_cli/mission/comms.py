@@ -83,6 +83,9 @@ class Comms:
         kinds: node id -> kind ("ground" or a vehicle type).
         rng: the comms loss generator (this consumer's own).
         los: a :class:`~counter_cli.sensors.los.LineOfSight` for ``line_of_sight`` (optional).
+        unacted: ``(receiver, message type)`` pairs whose arrival nothing acts on (the
+            operator's picture of the vehicles' status): logged as delivered at their
+            activation time like any other, but not queued (:meth:`due` never returns them).
 
     The loop updates :attr:`positions` (node -> (3,) ENU m), :attr:`relays` (ids of nodes that
     relay now) and :attr:`alive` (nodes that can send and receive) each major step, and then
@@ -90,8 +93,9 @@ class Comms:
     """
 
     def __init__(self, spec: CommsSpec, kinds: Mapping[str, str], rng: np.random.Generator,
-                 los=None) -> None:
+                 los=None, unacted: Iterable[tuple[str, str]] = ()) -> None:
         self.spec = spec
+        self.unacted = frozenset(unacted)
         self.kinds = dict(kinds)
         self.rng = rng
         self.los = los if spec.line_of_sight else None
@@ -154,7 +158,7 @@ class Comms:
         mid = self._next_id
         self._next_id = mid + 1
         msg = Message(mid, mtype, src, dst, float(t_s), t_active_s, status, via, payload)
-        if status == DELIVERED:
+        if status == DELIVERED and (dst, mtype) not in self.unacted:
             heapq.heappush(self._queue, (t_active_s, mid, msg))
         self.log.append(msg)
         return msg
@@ -317,6 +321,7 @@ class Comms:
         loss = self.spec.loss_probability
         type_lat = self.spec.type_latency_s.get(mtype, 0.0)
         shared = (payload if payload is not None else {}) if share else None
+        unacted = self.unacted
         for d in dsts:
             mid = self._next_id
             self._next_id = mid + 1
@@ -335,7 +340,8 @@ class Comms:
                 else:
                     t_active = t_s + (lat + type_lat)
                     msg = Message(mid, mtype, src, d, t_s, t_active, DELIVERED, via, body)
-                    heapq.heappush(self._queue, (t_active, mid, msg))
+                    if (d, mtype) not in unacted:
+                        heapq.heappush(self._queue, (t_active, mid, msg))
             log.append(msg)
             out.append(msg)
         return out

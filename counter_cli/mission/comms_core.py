@@ -131,8 +131,9 @@ def status_round(t, y, agent_rows, flying, plans, kinds, u, u_next, loss, lat_ty
     ``u[u_next:]``.
 
     Returns ``(messages written, uniforms used, earliest activation of a deferred
-    message or t_defer)``; ``(-1, 0, t_defer)`` when the round is left to Python (nothing
-    written)."""
+    message or t_defer)``; ``(-1, 0, t_defer)`` when the round is left to Python: nothing
+    committed (the first pass may have used the sender, receiver and relay slots from ``m0``
+    on as scratch; only slots below the caller's message count are read)."""
     n = y.shape[0]
     ground = n
     cap = m_src.shape[0]

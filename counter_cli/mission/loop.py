@@ -152,7 +152,10 @@ class MissionLoop(Stepping, Messaging, Planning):
             a.id: {} for a in self.agents}
         self.atr_best = np.zeros(nt)
         kinds = {a.id: a.spec.type for a in self.agents} | {"ground": "ground"}
-        self.comms = Comms(mission.comms, kinds, self.rng["comms"], self.los)
+        # (a status to the ground feeds the operator's picture: nothing in the run acts on
+        # it, see _handle)
+        self.comms = Comms(mission.comms, kinds, self.rng["comms"], self.los,
+                           unacted=[("ground", "status")])
         for a in self.agents:  # views of the positions copied from the state each step
             self.comms.positions[a.id] = self._comms_pos[a.row]
         self.link_up = {a.id: None for a in self.agents}
