@@ -178,25 +178,35 @@ class Messaging:
     def _status_payloads(self, y: np.ndarray) -> list[tuple[Agent, dict[str, Any]]]:
         """The status round's senders (the flying vehicles, in order) and their payloads, from
         the state ``y (n, >= 5)`` (ENU position, east and north velocity)."""
+        return self._round_payloads(y[None])[0]
+
+    def _round_payloads(self, y: np.ndarray) -> list[list[tuple[Agent, dict[str, Any]]]]:
+        """:meth:`_status_payloads` of each of the rounds' states ``y (rounds, n, >= 5)``
+        (the senders and their tasks as now)."""
         phase = self.phase.tolist()
         flying = [a for a in self.agents if phase[a.row] == FLYING]
         if not flying:
-            return []
-        rows = [a.row for a in flying]
-        # the round's courses in one call: the same bits as numpy's per-row arctan2
-        courses = np.degrees(np.arctan2(y[rows, 3], y[rows, 4])).tolist()
-        return [(a, self._payload_of(a, x, yn, z, course))
-                for a, (x, yn, z), course in zip(flying, y[rows, :3].tolist(), courses,
-                                                  strict=True)]
+            return [[] for _ in range(len(y))]
+        y = y[:, [a.row for a in flying]]
+        # every round's courses in one call: the same bits as numpy's per-row arctan2 (on
+        # contiguous copies, as before: numpy may take another loop for strided inputs)
+        courses = np.degrees(np.arctan2(np.ascontiguousarray(y[:, :, 3]),
+                                        np.ascontiguousarray(y[:, :, 4]))).tolist()
+        payload_of = self._payload_of
+        return [[(a, payload_of(a, x, yn, z, c))
+                 for a, (x, yn, z), c in zip(flying, pos, course, strict=True)]
+                for pos, course in zip(y[:, :, :3].tolist(), courses, strict=True)]
 
     def _rounds_from_core(self, rounds) -> None:
         """Log the status rounds the quiet-step core ran (``QuietCore.sent``): each message
         with its payload as :meth:`_status` builds it from the round's state, and the route,
-        loss and activation time the core decided."""
+        loss and activation time the core decided. (The senders and their tasks are those of
+        now: the core returns to Python before any of them changes.)"""
+        payloads = self._round_payloads(np.stack([state for _t, state, _m in rounds]))
         nodes = self._core.node_ids
         log_sent = self.comms.log_sent
-        for t, y, msgs in rounds:
-            payload = {a.row: p for a, p in self._status_payloads(y)}
+        for (t, _state, msgs), sends in zip(rounds, payloads, strict=True):
+            payload = {a.row: p for a, p in sends}
             for s, d, via, status, t_act in msgs:
                 log_sent(t, nodes[s], nodes[d], "status", payload[s], status,
                          None if via < 0 else nodes[via],

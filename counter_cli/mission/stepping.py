@@ -12,6 +12,7 @@ resume, when :meth:`Stepping._core_ready` says so. ``Stepping`` is the stepping 
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 
 import numpy as np
 
@@ -44,6 +45,12 @@ class Stepping:
         the same bits (see :meth:`_steps`)."""
         n_steps = int(round(self.duration_s / self.dt))
         self.log.reserve(n_steps + 1)
+        times = [self.t]
+        for _ in range(n_steps):
+            times.append(round(times[-1] + self.dt, 9))
+        self._clock = times
+        self._clock9 = [t + 1e-9 for t in times]
+        self._clock_at = {t: k for k, t in enumerate(times)}
         self.record()
         left = n_steps
         with Ticker("mission (sim steps)", n_steps) as bar:
@@ -129,46 +136,69 @@ class Stepping:
         retry = self.m.planning.report_retry_s
         sent = [t0 for a in self.agents if a.pending_reports and self.phase[a.row] == FLYING
                 for t0, _p in a.pending_reports.values()]
-        t = self.t
-        dt = self.dt
-        next_plan = self.next_plan_s
-        next_status = self.next_status_s
-        # with the core's own link check and status round (QuietCore.comms_on) neither stops
-        # it by itself
-        in_core = self._core.comms_on
-        next_link = math.inf if in_core else self.next_link_s
-        if in_core:
-            next_status = math.inf
-        self._last_ahead = cap - 1 if run_end else -1
-        idle = self._plan_idle
-        replan = self.m.planning.replan_s
+        # The step times, and the first step of each kind of stop, by sorted search: the
+        # clock only grows, and each test below is the loop's own float expression per step
+        # (t + 1e-9 >= due, t - t0 >= retry).
+        first = 0 if entry == cq.ENTRY_DYN else 1  # (the core starts past this step's msgs)
+        i_timed0 = 1 if entry == cq.ENTRY_GUIDE else 0  # (Python has planned this step)
+        times, t9, k0 = self._step_times(entry == cq.ENTRY_DYN, cap)
+        hi = k0 + cap
+        in_core = self._core.comms_on  # the core's own link check and status round
+        i_msg = max(bisect_left(t9, t_msg, k0, hi) - k0, first)
+        if not in_core:
+            i_msg = min(i_msg, max(bisect_left(t9, self.next_link_s, k0, hi) - k0, first))
+        i_timed = cap
+        if not in_core:
+            i_timed = max(bisect_left(t9, self.next_status_s, k0, hi) - k0, i_timed0)
+        if sent:  # a retry when t - t0 >= retry for any t0: for the earliest t0 first
+            t0 = min(sent)
+            i = bisect_left(times, retry, k0, hi, key=lambda t: t - t0) - k0
+            i_timed = min(i_timed, max(i, i_timed0))
+        # Periodic plans: an idle one is skipped where it falls due (and the next counted
+        # from there, as planning would), any other is a timed stop.
         skipped = self._plans_skipped
         skipped.clear()
-        times = []
-        out = (cap, -1, -1)
-        for i in range(cap):
-            if i or entry == cq.ENTRY_DYN:
-                t = round(t + dt, 9)
-            times.append(t)
-            if entry == cq.ENTRY_GUIDE and i == 0:
-                continue  # Python has taken this step up to its guidance
-            plan = t + 1e-9 >= next_plan
-            if plan and idle:  # the periodic plan would change nothing: skip it
-                skipped.append((i, t))
-                next_plan = t + replan
-                plan = False
-            timed = (plan or t + 1e-9 >= next_status
-                     or (sent and any(t - t0 >= retry for t0 in sent)))
-            if (i or entry == cq.ENTRY_DYN) and (
-                    t_msg <= t + 1e-9 or t + 1e-9 >= next_link
-                    or (t_defer <= t + 1e-9 and (timed or (run_end and i == cap - 1)))):
-                out = (i + 1, i, i if timed else -1)
+        next_plan = self.next_plan_s
+        replan = self.m.planning.replan_s
+        i = i_timed0 - 1
+        while True:  # (each step checks once: the next check is from the next step on)
+            i = max(bisect_left(t9, next_plan, k0, hi) - k0, i + 1)
+            if i > min(i_msg, i_timed, cap - 1):  # (the core stops before that step)
                 break
-            if timed:
-                out = (i + 1, -1, i)
+            if not self._plan_idle:
+                i_timed = i
                 break
-        ahead[:len(times)] = times
-        return out
+            skipped.append((i, times[k0 + i]))
+            next_plan = times[k0 + i] + replan
+        stop = min(i_msg, i_timed)
+        # Reports waiting for a planning step: handled at the first timed step, or the run's
+        # last step in this call.
+        last = cap - 1
+        if t_defer < math.inf and stop > last and run_end and last >= first \
+                and t9[k0 + last] >= t_defer:
+            stop = i_msg = last
+        elif stop < cap and stop == i_timed and stop >= first and t9[k0 + stop] >= t_defer:
+            i_msg = stop
+        self._last_ahead = last if run_end else -1
+        n = min(stop + 1, cap)
+        ahead[:n] = times[k0:k0 + n]
+        if stop >= cap:
+            return cap, -1, -1
+        return n, stop if i_msg == stop else -1, stop if i_timed == stop else -1
+
+    def _step_times(self, from_next: bool, count: int) -> tuple[list[float], list[float], int]:
+        """``(times, times + 1e-9, k)``: ``times[k:k + count]`` are the ``count`` step times
+        from the current step's (``from_next``: the next step's) on, as the loop's clock gives
+        them (``t = round(t + dt, 9)`` each step; the run's are kept in ``_clock``)."""
+        k = self._clock_at.get(self.t)
+        if k is None or k + from_next + count > len(self._clock):  # off the run's clock
+            t = self.t
+            out = [t] if not from_next else []
+            while len(out) < count:
+                t = round(t + self.dt, 9)
+                out.append(t)
+            return out, [t + 1e-9 for t in out], 0
+        return self._clock, self._clock9, k + from_next
 
     def _message_kind(self, msg) -> int:
         """How :meth:`_handle` would treat ``msg``: ``_MSG_NOOP`` (a status to the ground, or
@@ -284,6 +314,10 @@ class Stepping:
         self._core_routes: list = [None] * len(self.agents)
         self._t_ahead = np.zeros(_CORE_HORIZON)
         self._last_ahead = -1  # the run's last step among them (-1: beyond)
+        # the run's step times (run() sets them), plus 1e-9, and their indices
+        self._clock: list[float] = []
+        self._clock9: list[float] = []
+        self._clock_at: dict[float, int] = {}
         self._plans_skipped: list[tuple[int, float]] = []  # (step, time) of idle plans
         self._kind_memo: dict[int, tuple[int, int]] = {}  # message id -> (version, kind)
         wind = self.sim.wind_fn
