@@ -2,7 +2,7 @@
 
 Most 0.1 s major steps of a mission change nothing a Python decision reads: the vehicles fly
 their routes, nothing new comes into view, no message arrives, no status or plan is due. Those
-steps are the same chain of compiled calls every time -- dynamics (:func:`.fused._fly_rows`
+steps are the same chain of compiled calls every time -- dynamics (:func:`.fused.fly_rows_in`
 with the wind grid sampled at the step's start), hazards (:func:`.hazards.after_dynamics`),
 sensing (:func:`.sensing._sense_step`), route following (:func:`.route_guidance._follow`) and
 the log row (:func:`.record.record_row`) -- so :func:`run_steps` runs them back to back for
@@ -47,7 +47,7 @@ from counter_cli.mission.record import record_row
 from counter_cli.mission.route_guidance import _follow
 from counter_cli.mission.runfiles import PHASES
 from counter_cli.mission.sensing import _sense_step
-from counter_cli.vehicles.fused import _fly_rows
+from counter_cli.vehicles.fused import fly_rows_in, fly_scratch
 from counter_cli.vehicles.rigid_body import AIR_VT, NAIR, air_data_many
 from counter_cli.wind.field import _interp_point
 
@@ -116,7 +116,7 @@ def _behaviour_trip(t_s, y, flying, prox_xy, prox_r, rec_on, home_xy, endurance_
 
 @numba.njit(cache=True)
 def run_steps(io, fio, t_step, sim_t0, nsub, dt,
-              # dynamics state and commands (fused._fly_rows)
+              # dynamics state and commands (fused.fly_rows_in)
               y, defl, thrust, surf_cmd, thr_cmd, integ, crashed, crash_t, active, kind,
               alt_c, course_c, speed_c, beta_c, rate_ff,
               gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
@@ -167,17 +167,19 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
     n = y.shape[0]
     sim_t = sim_t0
     have_wind = False
+    # the dynamics' scratch, once for all the steps of the call
+    fly = fly_scratch(gains.shape[1], consts.shape[1], integ.shape[1], meta.shape[0])
     for i in range(io[IO_MAX]):
         io[IO_AT] = i
         t = t_step[i]
         if entry <= ENTRY_DYN:
             if not have_wind:
                 _sample_wind(y, has_grid, w_flat, w_geom, w_prof, pos_scratch, wind)
-            _fly_rows(0, n, nsub, sim_t, dt, True, y, defl, thrust, surf_cmd, thr_cmd, integ,
-                      crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c,
-                      rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau,
-                      tix, area, span, chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth,
-                      wind_p, wind)
+            fly_rows_in(0, n, nsub, sim_t, dt, True, y, defl, thrust, surf_cmd, thr_cmd,
+                        integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c,
+                        rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau,
+                        tix, area, span, chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth,
+                        wind_p, wind, fly)  # fmt: skip
             sim_t += nsub * dt  # (as Simulation.advance keeps its clock)
             fio[FIO_SIM_T] = sim_t
             io[IO_DYN] += 1

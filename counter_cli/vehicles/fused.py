@@ -117,6 +117,24 @@ def _take(typingctx, counter):
 
 
 @numba.njit(cache=True)
+def fly_scratch(n_gains, n_consts, n_integ, n_meta):
+    """The scratch of :func:`fly_rows_in` (one tuple of arrays; reusable from call to call:
+    every array is written before it is read). ``n_*``: the columns of ``gains``, ``consts``,
+    ``integ`` and the rows of ``meta``."""
+    ns = rb.NSTATE
+    # Per-vehicle copies of the rows (loaded once per call: the kernels index whole arrays,
+    # never views of rows), then the RK4 scratch, then the SUAV law's (its table lookups
+    # share idx, frac and base with the RK4 step).
+    return (np.empty(ns), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+            np.empty(3), np.empty(n_gains), np.empty(n_consts), np.empty(n_integ), np.empty(3),
+            np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(NFV),
+            np.empty(rb.NAIR), np.empty(6), np.empty(6), np.empty(5), np.empty(3),
+            np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(N_SLOTS), np.empty(4 * ns),
+            np.empty(ns), np.empty(ns), np.empty((3, 3)), np.empty(3), np.empty(3),
+            np.empty(N_SLOTS), ndi_scratch(n_meta))
+
+
+@numba.njit(cache=True)
 def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd, integ,
               crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c, rate_ff, gains,
               consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span, chord, cg,
@@ -125,44 +143,28 @@ def _fly_rows(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, t
     """Rows ``r0:r1`` for ``n_steps`` steps (see the module docstring); scratch is local."""
     if n_steps <= 0 or r1 <= r0:
         return  # no work: no scratch either (the mission may call with zero steps)
-    ns = rb.NSTATE
-    # Scratch, owned here and alive until _fly_rows_b returns. Per-vehicle copies of the rows
-    # (loaded once per call: the kernels index whole arrays, never views of rows).
-    yi = np.empty(ns)
-    di = np.empty(3)
-    sc = np.empty(3)
-    loi = np.empty(3)
-    hii = np.empty(3)
-    afac = np.empty(3)
-    alim = np.empty(3)
-    gi = np.empty(gains.shape[1])
-    csi = np.empty(consts.shape[1])
-    ii = np.empty(integ.shape[1])
-    cgi = np.empty(3)
-    jm = np.empty((3, 3))
-    ji = np.empty((3, 3))
-    wx = np.empty(3)
-    dcmd = np.empty(3)
-    fv = np.empty(NFV)
-    # RK4 scratch.
-    air = np.empty(rb.NAIR)
-    fm = np.empty(6)
-    co = np.empty(6)
-    x = np.empty(5)
-    rates = np.empty(3)
-    idx = np.zeros(5, dtype=np.int64)
-    frac = np.zeros(5)
-    acc = np.empty(N_SLOTS)
-    ks = np.empty(4 * ns)
-    ys = np.empty(ns)
-    yn = np.empty(ns)
-    c3 = np.empty((3, 3))
-    v3 = np.empty(3)
-    r3 = np.empty(3)
-    base = np.empty(N_SLOTS)
-    # The SUAV law's scratch; its table lookups share idx, frac and base with the RK4 step.
+    fly_rows_in(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd,
+                integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c,
+                rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix,
+                area, span, chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
+                wind_extra, fly_scratch(gains.shape[1], consts.shape[1], integ.shape[1],
+                                        meta.shape[0]))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def fly_rows_in(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd, thr_cmd,
+                integ, crashed, crash_t, active, kind, alt_c, course_c, speed_c, beta_c,
+                rate_ff, gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix,
+                area, span, chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
+                wind_extra, scratch):  # fmt: skip
+    """:func:`_fly_rows` in the given scratch (:func:`fly_scratch`; a caller stepping many
+    times keeps one and spares the allocations)."""
+    if n_steps <= 0 or r1 <= r0:
+        return
+    (yi, di, sc, loi, hii, afac, alim, gi, csi, ii, cgi, jm, ji, wx, dcmd, fv, air, fm, co, x,
+     rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, base, nd) = scratch  # fmt: skip
     (nco, nfm, nx, nrates, _idx, _frac, ntv, _base, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
-     nrem) = ndi_scratch(meta.shape[0])  # fmt: skip
+     nrem) = nd  # fmt: skip
     _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, _borrow(y), _borrow(defl), _borrow(thrust),
                 _borrow(surf_cmd), _borrow(thr_cmd), _borrow(integ), _borrow(crashed),
                 _borrow(crash_t), _borrow(active), _borrow(kind), _borrow(alt_c),
