@@ -37,10 +37,11 @@ def compass_deg(theta_rad: np.ndarray | float) -> np.ndarray:
     return np.mod(90.0 - np.degrees(theta_rad), 360.0)
 
 
-def _word(word: str, a: float, b: float, d: float) -> tuple[float, float, float] | None:
-    """Normalised segment lengths ``(t, p, q)`` of one word, or None when infeasible."""
-    sa, sb, ca, cb = math.sin(a), math.sin(b), math.cos(a), math.cos(b)
-    cab = math.cos(a - b)
+def _word(word: str, a: float, b: float, d: float, sa: float, sb: float, ca: float,
+          cb: float, cab: float) -> tuple[float, float, float] | None:
+    """Normalised segment lengths ``(t, p, q)`` of one word, or None when infeasible
+    (``sa, sb, ca, cb, cab``: the sines and cosines of ``a``, ``b`` and ``a - b``, which the
+    six words share)."""
     if word == "LSL":
         p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
         if p2 < 0:
@@ -132,9 +133,10 @@ class DubinsPath:
         return xy, compass_deg(th)
 
 
-def dubins_paths(start_xy, start_heading_deg: float, end_xy, end_heading_deg: float,
-                 radius_m: float) -> list[DubinsPath]:
-    """Every feasible word from one pose to another (compass headings, ENU metres)."""
+def _segments(start_xy, start_heading_deg: float, end_xy, end_heading_deg: float,
+              radius_m: float) -> tuple[tuple[float, float], float, list]:
+    """``(start (x, y), start math angle, [(word, segment lengths m) of every feasible
+    word]`` from one pose to another (compass headings, ENU metres)."""
     if not radius_m > 0:
         raise ValueError("turn radius must be positive")
     x0, y0 = float(start_xy[0]), float(start_xy[1])
@@ -143,19 +145,31 @@ def dubins_paths(start_xy, start_heading_deg: float, end_xy, end_heading_deg: fl
     d = math.hypot(dx, dy) / radius_m
     phi = math.atan2(dy, dx) if d > 0 else 0.0
     a, b = _mod2pi(t0 - phi), _mod2pi(t1 - phi)
+    trig = (math.sin(a), math.sin(b), math.cos(a), math.cos(b), math.cos(a - b))
     out = []
     for w in WORDS:
-        seg = _word(w, a, b, d)
+        seg = _word(w, a, b, d, *trig)
         if seg is not None:
-            out.append(DubinsPath((x0, y0), t0, w, tuple(radius_m * v for v in seg), radius_m))
-    return out
+            out.append((w, tuple(radius_m * v for v in seg)))
+    return (x0, y0), t0, out
+
+
+def dubins_paths(start_xy, start_heading_deg: float, end_xy, end_heading_deg: float,
+                 radius_m: float) -> list[DubinsPath]:
+    """Every feasible word from one pose to another (compass headings, ENU metres)."""
+    start, t0, segs = _segments(start_xy, start_heading_deg, end_xy, end_heading_deg,
+                                radius_m)
+    return [DubinsPath(start, t0, w, seg, radius_m) for w, seg in segs]
 
 
 def shortest_path(start_xy, start_heading_deg: float, end_xy, end_heading_deg: float,
                   radius_m: float) -> DubinsPath:
     """The shortest Dubins path (ties broken by word order)."""
-    paths = dubins_paths(start_xy, start_heading_deg, end_xy, end_heading_deg, radius_m)
-    return min(paths, key=lambda p: p.length_m)
+    start, t0, segs = _segments(start_xy, start_heading_deg, end_xy, end_heading_deg,
+                                radius_m)
+    # (the length as DubinsPath.length_m sums it; min keeps the first of equal keys)
+    w, seg = min(segs, key=lambda ws: float(sum(ws[1])))
+    return DubinsPath(start, t0, w, seg, radius_m)
 
 
 def heading_vector(heading_deg: float) -> np.ndarray:

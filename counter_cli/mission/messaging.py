@@ -192,9 +192,10 @@ class Messaging:
         # contiguous copies, as before: numpy may take another loop for strided inputs)
         courses = np.degrees(np.arctan2(np.ascontiguousarray(y[:, :, 3]),
                                         np.ascontiguousarray(y[:, :, 4]))).tolist()
-        payload_of = self._payload_of
-        return [[(a, payload_of(a, x, yn, z, c))
-                 for a, (x, yn, z), c in zip(flying, pos, course, strict=True)]
+        payload_with = self._payload_with
+        tasks = [self._payload_task(a) for a in flying]  # (the same in every round)
+        return [[(a, payload_with(task, x, yn, z, c))
+                 for a, task, (x, yn, z), c in zip(flying, tasks, pos, course, strict=True)]
                 for pos, course in zip(y[:, :, :3].tolist(), courses, strict=True)]
 
     def _rounds_from_core(self, rounds) -> None:
@@ -255,10 +256,20 @@ class Messaging:
 
     def _payload_of(self, a: Agent, x: float, y: float, z: float,
                     course_deg: float) -> dict[str, Any]:
+        return self._payload_with(self._payload_task(a), x, y, z, course_deg)
+
+    def _payload_task(self, a: Agent) -> tuple[str | None, str | None, float | None]:
+        """The task part of a status payload of ``a``: ``(task target id, kind, claim s)``."""
         t = a.task
+        if t is None:
+            return None, ("recover" if a.returning else None), None
+        return (self.targets.ids[t.target], t.kind,
+                round(t.claim_s, 6) if math.isfinite(t.claim_s) else None)
+
+    @staticmethod
+    def _payload_with(task: tuple, x: float, y: float, z: float,
+                      course_deg: float) -> dict[str, Any]:
+        """A status payload: position (m, ENU) and course (deg) rounded, then ``task``."""
         return {"pos": [round(x, 3), round(y, 3), round(z, 3)],
                 "course_deg": round(course_deg, 3),
-                "task": None if t is None else self.targets.ids[t.target],
-                "kind": ("recover" if a.returning else None) if t is None else t.kind,
-                "claim_s": None if t is None or not math.isfinite(t.claim_s)
-                else round(t.claim_s, 6)}
+                "task": task[0], "kind": task[1], "claim_s": task[2]}
