@@ -77,9 +77,10 @@ class Messaging:
         return changed
 
     def _handle(self, msg) -> None:
+        if msg.type == "status":  # (most messages)
+            self._on_status(msg)
+            return
         dst = msg.dst
-        if dst == "ground" and msg.type == "status":
-            return  # the operator's situational picture: nothing to decide (most messages)
         p = msg.payload
         if msg.type in ("designation", "target_status"):
             j = self._target_of(p["target"])
@@ -109,23 +110,6 @@ class Messaging:
             a = self._agent(dst)
             if a is not None and a.has("process"):
                 self._process(a, j)
-        elif msg.type == "status":
-            a = self._agent(dst)
-            src = self._agent(msg.src)
-            if a is not None and src is not None:
-                tgt = -1 if p["task"] is None else self._target_of(p["task"])
-                # (the payload's position list as it is: the planner reads it as an array,
-                # and nothing changes a payload once sent)
-                a.known[src.row] = (p["pos"], p["course_deg"], tgt, p.get("kind"))
-                # Redundant central planning can give two vehicles the same task; the one
-                # with the later claim (ETA, then id) yields.
-                mine = a.task
-                if (mine is not None and tgt == mine.target and p.get("kind") == mine.kind
-                        and a.has("plan") and src.has("plan") and p.get("claim_s") is not None
-                        and (p["claim_s"], src.id) < (mine.claim_s, a.id)):
-                    self.event("task_yielded", a.id, mine.target, task=mine.kind, to=src.id)
-                    a.task = None
-                    self._free(a)
         elif msg.type == "task":
             a = self._agent(dst)
             if (a is not None and a.task is None and self.phase[a.row] == FLYING
@@ -136,6 +120,30 @@ class Messaging:
                                 p["estimate"])
                 self._learn_looks(a, j, p.get("looks", []))
                 self._start_task(a, Task(j, p["kind"]))
+
+    def _on_status(self, msg) -> None:
+        """A vehicle's status: the receiving planner's picture of it, and a yield when both
+        plan and claimed the same task."""
+        dst = msg.dst
+        if dst == "ground":
+            return  # the operator's situational picture: nothing to decide
+        p = msg.payload
+        a = self._agent(dst)
+        src = self._agent(msg.src)
+        if a is not None and src is not None:
+            tgt = -1 if p["task"] is None else self._target_of(p["task"])
+            # (the payload's position list as it is: the planner reads it as an array,
+            # and nothing changes a payload once sent)
+            a.known[src.row] = (p["pos"], p["course_deg"], tgt, p.get("kind"))
+            # Redundant central planning can give two vehicles the same task; the one
+            # with the later claim (ETA, then id) yields.
+            mine = a.task
+            if (mine is not None and tgt == mine.target and p.get("kind") == mine.kind
+                    and a.has("plan") and src.has("plan") and p.get("claim_s") is not None
+                    and (p["claim_s"], src.id) < (mine.claim_s, a.id)):
+                self.event("task_yielded", a.id, mine.target, task=mine.kind, to=src.id)
+                a.task = None
+                self._free(a)
 
     def _operator_learns(self, j: int, p: dict) -> None:
         """The ground's belief advanced: the operator's events."""
