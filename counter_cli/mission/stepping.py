@@ -11,6 +11,7 @@ resume, when :meth:`Stepping._core_ready` says so. ``Stepping`` is the stepping 
 
 from __future__ import annotations
 
+import gc
 import math
 from bisect import bisect_left
 
@@ -43,6 +44,18 @@ class Stepping:
         Quiet stretches of steps run in the compiled core (:mod:`counter_cli.mission.core`),
         which hands each step back to Python at the stage where Python has work; both give
         the same bits (see :meth:`_steps`)."""
+        # The loop makes no reference cycles (its records are trees: tested), so the cyclic
+        # collector would only walk the growing message log over and over (about 5% of the
+        # demo's run): off for the run, as it was afterwards.
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            self._run()
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _run(self) -> None:
         n_steps = int(round(self.duration_s / self.dt))
         self.log.reserve(n_steps + 1)
         times = [self.t]

@@ -156,3 +156,28 @@ def test_behaviour_trips_are_conservative():
     rec = np.array([True, False, False])
     assert trip(flying, none, rec, t_s=900.0) is False  # 100 s left
     assert trip(flying, none, rec, t_s=930.0) is True  # 70 s left: the loop would act
+
+
+@pytest.mark.parametrize("mission", ["counter", "wide_area_search"])
+def test_a_run_makes_no_reference_cycles(world, mission):
+    """The loop turns the cyclic collector off for its run (Stepping.run): that is only sound
+    while a run leaves nothing for it to collect; and it is on again afterwards."""
+    import gc
+
+    def fresh():
+        return prepare(world / f"{mission}.toml", world / "city.glb", world / "roads.geojson",
+                       WIND, world / "targets.geojson", 3, 200.0)
+    fresh().run()  # (numba loads what the run calls on first use: a few ctypes cycles)
+    loop = fresh()
+    gc.collect()
+    seen = []
+    steps = loop._run
+
+    def counted():
+        steps()
+        # (before run() turns it on again, which would collect at once what was left)
+        seen.append((gc.isenabled(), gc.collect()))
+    loop._run = counted
+    loop.run()
+    assert seen == [(False, 0)]  # off for the run, and nothing left for it to collect
+    assert gc.isenabled() and len(loop.comms.log) > 100
