@@ -9,9 +9,12 @@ the mission loop (world preparation and file writing not counted; numba compiled
 short warm-up run).
 
 Baseline, measured in the same invocation: JSBSim's c172x trimmed in cruise at 120 Hz, one
-aircraft (``bench_dynamics.jsbsim_rate``, itself best of three), as simulated seconds per wall
-second, its best of three measurements interleaved with ours. The issue's
-target is the whole team at >= 3x that single aircraft. Skipped when jsbsim is not installed.
+aircraft (``bench_dynamics.jsbsim_rate``, itself best of three short runs), as simulated seconds
+per wall second. The two are measured in adjacent pairs (our run, then JSBSim's), five pairs,
+and the figure is the pair with the median ratio: the development host's speed drifts with other
+tenants by tens of per cent within seconds, which a ratio of two measurements taken a second
+apart cancels and best-of-each-side does not. The issue's target is the whole team at >= 3x
+that single aircraft. Skipped when jsbsim is not installed.
 
 Writes out/bench/mission_rtf_vs_jsbsim.json.
 """
@@ -27,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import ROOT, write_result  # noqa: E402
 
-REPEATS = 3
+PAIRS = 5
 PLACEMENTS = [
     {"mode": "road", "road": "Village Main Street", "along_m": 60.0, "type": "tank"},
     {"mode": "road", "road": "South Arterial", "along_m": 700.0, "against": True,
@@ -57,23 +60,23 @@ def main() -> None:
         args = (ROOT / "assets/missions/counter.toml", d / "city.glb", d / "roads.geojson",
                 ROOT / "assets/wind/wind.nc", d / "targets.geojson", 1)
         prepare(*args, 5.0).run()  # warm-up: numba compilation
-        # Both sides best of three, interleaved: the host's speed drifts (other tenants), and
-        # the best run of each is the one least disturbed.
-        ours = 0.0
-        steps_per_s = None
-        for _ in range(REPEATS):
+        pairs = []  # (ours, JSBSim's) sim-s/s, measured a second apart
+        for _ in range(PAIRS):
             loop = prepare(*args, 600.0)
             t0 = time.perf_counter()
             loop.run()
-            ours = max(ours, loop.t / (time.perf_counter() - t0))
+            ours = loop.t / (time.perf_counter() - t0)
             rate = jsbsim_rate(1, 6000)
-            if rate is not None:
-                steps_per_s = max(steps_per_s or 0.0, rate)
-    if steps_per_s is None:
-        print(f"mission_rtf: {ours:.4g} sim-s/s (jsbsim not installed: no baseline)")
+            pairs.append((ours, None if rate is None else rate / 120.0))
+    if pairs[0][1] is None:
+        best = max(p[0] for p in pairs)
+        print(f"mission_rtf: {best:.4g} sim-s/s (jsbsim not installed: no baseline)")
         return
-    write_result("mission_rtf_vs_jsbsim", ours, "sim-s/s", "jsbsim-c172x-single",
-                 steps_per_s / 120.0)
+    pairs.sort(key=lambda p: p[0] / p[1])
+    print("pairs (ours / jsbsim, sim-s/s): "
+          + ", ".join(f"{a:.0f}/{b:.0f} = {a / b:.2f}x" for a, b in pairs))
+    ours, jsb = pairs[len(pairs) // 2]
+    write_result("mission_rtf_vs_jsbsim", ours, "sim-s/s", "jsbsim-c172x-single", jsb)
 
 
 if __name__ == "__main__":
