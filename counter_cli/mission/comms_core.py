@@ -59,12 +59,26 @@ def hop(a, b, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart, grid, ce
 
 
 @numba.njit(cache=True)
-def route(s, d, relays, relay_on, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart,
-          grid, cell_start, cell_items, cell_top, tol):  # fmt: skip
+def _kept_hop(a, b, memo, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart, grid,
+              cell_start, cell_items, cell_top, tol):  # fmt: skip
+    """:func:`hop`, kept in ``memo (m, m)`` (-1: not asked yet) until the nodes move: a round
+    routes many messages over the same few hops (the SUAV's to the ground above all)."""
+    h = memo[a, b]
+    if h < 0:
+        h = hop(a, b, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart, grid,
+                cell_start, cell_items, cell_top, tol)  # fmt: skip
+        memo[a, b] = h
+    return h
+
+
+@numba.njit(cache=True)
+def route(s, d, relays, relay_on, memo, npos, alive, link_ok, lo2, hi2, los_on, tri, box,
+          tstart, grid, cell_start, cell_items, cell_top, tol):  # fmt: skip
     """``Comms.route`` from node ``s`` to ``d``: ``ROUTE_DIRECT``, the relay's node,
-    ``ROUTE_NONE`` or ``ROUTE_UNSURE`` (a hop Python must decide; asked in Python's order)."""
-    h = hop(s, d, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart, grid, cell_start,
-            cell_items, cell_top, tol)  # fmt: skip
+    ``ROUTE_NONE`` or ``ROUTE_UNSURE`` (a hop Python must decide; asked in Python's order).
+    Hop answers are kept in ``memo`` (see :func:`node_positions`)."""
+    h = _kept_hop(s, d, memo, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart, grid,
+                  cell_start, cell_items, cell_top, tol)  # fmt: skip
     if h == HOP_UNSURE:
         return ROUTE_UNSURE
     if h == HOP_YES:
@@ -74,14 +88,14 @@ def route(s, d, relays, relay_on, npos, alive, link_ok, lo2, hi2, los_on, tri, b
             r = relays[k]
             if r == s or r == d:
                 continue
-            h = hop(s, r, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart, grid,
-                    cell_start, cell_items, cell_top, tol)  # fmt: skip
+            h = _kept_hop(s, r, memo, npos, alive, link_ok, lo2, hi2, los_on, tri, box,
+                          tstart, grid, cell_start, cell_items, cell_top, tol)  # fmt: skip
             if h == HOP_UNSURE:
                 return ROUTE_UNSURE
             if h == HOP_NO:
                 continue
-            h = hop(r, d, npos, alive, link_ok, lo2, hi2, los_on, tri, box, tstart, grid,
-                    cell_start, cell_items, cell_top, tol)  # fmt: skip
+            h = _kept_hop(r, d, memo, npos, alive, link_ok, lo2, hi2, los_on, tri, box,
+                          tstart, grid, cell_start, cell_items, cell_top, tol)  # fmt: skip
             if h == HOP_UNSURE:
                 return ROUTE_UNSURE
             if h == HOP_YES:
@@ -90,17 +104,18 @@ def route(s, d, relays, relay_on, npos, alive, link_ok, lo2, hi2, los_on, tri, b
 
 
 @numba.njit(cache=True)
-def node_positions(y, npos):
+def node_positions(y, npos, memo):
     """The vehicle nodes' rows of ``npos`` from the state ``y (n, 13)`` (the ground's, row n,
-    stays)."""
+    stays); the kept hop answers ``memo`` forgotten."""
     for i in range(y.shape[0]):
         for c in range(3):
             npos[i, c] = y[i, c]
+    memo[:, :] = -1
 
 
 @numba.njit(cache=True)
-def link_check(agent_rows, flying, link_state, relays, relay_on, npos, alive, link_ok, lo2,
-               hi2, los_on, tri, box, tstart, grid, cell_start, cell_items, cell_top,
+def link_check(agent_rows, flying, link_state, relays, relay_on, memo, npos, alive, link_ok,
+               lo2, hi2, los_on, tri, box, tstart, grid, cell_start, cell_items, cell_top,
                tol):  # fmt: skip
     """Whether the link check changes nothing: every flying vehicle's link to the ground is
     settled and as last checked (``link_state`` by row: 1 up, 0 down, -1 never checked)."""
@@ -109,8 +124,8 @@ def link_check(agent_rows, flying, link_state, relays, relay_on, npos, alive, li
         r = agent_rows[k]
         if not flying[r]:
             continue
-        c = route(r, ground, relays, relay_on, npos, alive, link_ok, lo2, hi2, los_on, tri,
-                  box, tstart, grid, cell_start, cell_items, cell_top, tol)  # fmt: skip
+        c = route(r, ground, relays, relay_on, memo, npos, alive, link_ok, lo2, hi2, los_on,
+                  tri, box, tstart, grid, cell_start, cell_items, cell_top, tol)  # fmt: skip
         if c == ROUTE_UNSURE:
             return False
         up = 0 if c == ROUTE_NONE else 1
@@ -122,7 +137,7 @@ def link_check(agent_rows, flying, link_state, relays, relay_on, npos, alive, li
 @numba.njit(cache=True)
 def status_round(t, y, agent_rows, flying, plans, kinds, u, u_next, loss, lat_type, m0,
                  m_src, m_dst, m_via, m_status, m_tact, m_round, round_k, r_t, r_y, relays,
-                 relay_on, npos, alive, link_ok, lo2, hi2, lat, los_on, tri, box, tstart,
+                 relay_on, memo, npos, alive, link_ok, lo2, hi2, lat, los_on, tri, box, tstart,
                  grid, cell_start, cell_items, cell_top, tol, t_defer):  # fmt: skip
     """One status round at time ``t``, written from message slot ``m0`` on as round
     ``round_k``: every flying vehicle (agent order, ``agent_rows``) to each flying planner
@@ -151,8 +166,8 @@ def status_round(t, y, agent_rows, flying, plans, kinds, u, u_next, loss, lat_ty
                     continue
             else:
                 d = ground
-            c = route(s, d, relays, relay_on, npos, alive, link_ok, lo2, hi2, los_on, tri,
-                      box, tstart, grid, cell_start, cell_items, cell_top,
+            c = route(s, d, relays, relay_on, memo, npos, alive, link_ok, lo2, hi2, los_on,
+                      tri, box, tstart, grid, cell_start, cell_items, cell_top,
                       tol)  # fmt: skip
             if c == ROUTE_UNSURE or m >= cap:
                 return -1, 0, t_defer

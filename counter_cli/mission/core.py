@@ -139,9 +139,9 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
               b_x, b_y, b_z, b_roll, b_pitch, b_heading, b_air, b_batt, b_phase, b_on, b_fp,
               b_state, b_atr,
               # the link check and status round (comms_core)
-              agent_rows, plans, kinds, link_state, relays, relay_on, npos, alive, link_ok,
-              lo2, hi2, lat, los_on, u, m_src, m_dst, m_via, m_status, m_tact, m_round, r_t,
-              r_y):
+              agent_rows, plans, kinds, link_state, relays, relay_on, memo, npos, alive,
+              link_ok, lo2, hi2, lat, los_on, u, m_src, m_dst, m_via, m_status, m_tact,
+              m_round, r_t, r_y):
     """Run up to ``io[IO_MAX]`` major steps (see the module docstring for where it stops).
 
     ``t_step[i]`` is the mission time at the end of step i of this call (the loop's rounded
@@ -167,6 +167,7 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
     n = y.shape[0]
     sim_t = sim_t0
     have_wind = False
+    npos_at = -1  # the step whose node positions npos holds (and memo's hop answers)
     # the dynamics' scratch, once for all the steps of the call
     fly = fly_scratch(gains.shape[1], consts.shape[1], integ.shape[1], meta.shape[0])
     for i in range(io[IO_MAX]):
@@ -197,10 +198,12 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
                 if fio[FIO_T_DEFER] <= t + 1e-9 and (i == timed_step or i == last_step):
                     return RET_MSG
                 if t + 1e-9 >= fio[FIO_NEXT_LINK]:
-                    cc.node_positions(y, npos)
+                    if npos_at != i:
+                        cc.node_positions(y, npos, memo)
+                        npos_at = i
                     if not cc.link_check(agent_rows, flying, link_state, relays, relay_on,
-                                         npos, alive, link_ok, lo2, hi2, los_on, tri, box,
-                                         tstart, grid, cell_start, cell_items, cell_top,
+                                         memo, npos, alive, link_ok, lo2, hi2, los_on, tri,
+                                         box, tstart, grid, cell_start, cell_items, cell_top,
                                          tol):  # fmt: skip
                         return RET_MSG
                     fio[FIO_NEXT_LINK] = t + 1.0
@@ -219,13 +222,15 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
                 k = io[IO_ROUNDS]
                 if k >= r_t.shape[0]:
                     return RET_TIMED
-                cc.node_positions(y, npos)
+                if npos_at != i:  # (the link check's answers hold: the nodes are still)
+                    cc.node_positions(y, npos, memo)
+                    npos_at = i
                 nm, used, t_def = cc.status_round(
                     t, y, agent_rows, flying, plans, kinds, u, io[IO_U], fio[FIO_LOSS],
                     fio[FIO_LAT_TYPE], io[IO_MSGS], m_src, m_dst, m_via, m_status, m_tact,
-                    m_round, k, r_t, r_y, relays, relay_on, npos, alive, link_ok, lo2, hi2,
-                    lat, los_on, tri, box, tstart, grid, cell_start, cell_items, cell_top, tol,
-                    fio[FIO_T_DEFER])  # fmt: skip
+                    m_round, k, r_t, r_y, relays, relay_on, memo, npos, alive, link_ok, lo2,
+                    hi2, lat, los_on, tri, box, tstart, grid, cell_start, cell_items, cell_top,
+                    tol, fio[FIO_T_DEFER])  # fmt: skip
                 if nm < 0:
                     return RET_TIMED
                 io[IO_MSGS] += nm
@@ -334,7 +339,8 @@ class QuietCore:
         self.r_t = np.zeros(ROUNDS_CAP)
         self.r_y = np.zeros((ROUNDS_CAP, n, cc.Y_COLS))
         self._comms = (np.arange(n, dtype=np.int64), self.plans, self.kinds, self.link_state,
-                       comms.spec.relay, self.npos, self.alive, link_ok, lo2, hi2, lat, los_on)
+                       comms.spec.relay, np.full((n + 1, n + 1), -1, dtype=np.int64), self.npos,
+                       self.alive, link_ok, lo2, hi2, lat, los_on)
         spec = comms.spec
         self.fio[FIO_LOSS] = spec.loss_probability
         self.fio[FIO_LAT_TYPE] = spec.type_latency_s.get("status", 0.0)

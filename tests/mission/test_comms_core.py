@@ -58,6 +58,11 @@ def los() -> LineOfSight:
     return LineOfSight(make_city({}, BUILDINGS), backend="numba")
 
 
+def memo(npos: np.ndarray) -> np.ndarray:
+    """A fresh hop memo for the nodes of ``npos`` (nothing asked yet)."""
+    return np.full((len(npos), len(npos)), -1, dtype=np.int64)
+
+
 def scene_of(los: LineOfSight) -> tuple:
     """The line-of-sight arguments of the comms_core functions: (tri, box, tstart, grid,
     cell_start, cell_items, cell_top, tol) of ``LineOfSight.tables()``."""
@@ -166,6 +171,7 @@ def test_hops_and_routes_are_the_comms_answers(los, relay, line_of_sight):
         alive = rng.random(m) > 0.15
         set_nodes(c, npos, alive, RELAY_IDS)
         relays = np.array([NODES.index(r) for r in RELAY_IDS], dtype=np.int64)
+        kept = memo(npos)  # one memo for all of this node set's routes
 
         def band(i, j, npos=npos, alive=alive):
             return in_band(npos, alive, link_ok, lo2, hi2, i, j)
@@ -210,9 +216,12 @@ def test_hops_and_routes_are_the_comms_answers(los, relay, line_of_sight):
                         if c.hop_ok(NODES[r], b):
                             expect = r
                             break
-                got = cc.route(i, j, relays, relay, npos, alive, link_ok, lo2, hi2,
+                got = cc.route(i, j, relays, relay, memo(npos), npos, alive, link_ok, lo2, hi2,
                                line_of_sight, *sc)
                 assert got == expect, (a, b, npos, alive)
+                # with the hop answers kept over all the node set's routes: the same
+                assert cc.route(i, j, relays, relay, kept, npos, alive, link_ok, lo2, hi2,
+                                line_of_sight, *sc) == got
                 routes["unsure" if got == cc.ROUTE_UNSURE else "none" if got == cc.ROUTE_NONE
                        else "direct" if got == cc.ROUTE_DIRECT else "relay"] += 1
                 if got != cc.ROUTE_UNSURE:
@@ -238,8 +247,8 @@ def test_link_check_is_the_python_link_check(los):
     states = Counter()
 
     def check(flying, state, relays, npos, alive):
-        return cc.link_check(agent_rows, flying, state, relays, True, npos, alive, link_ok,
-                             lo2, hi2, True, *sc)
+        return cc.link_check(agent_rows, flying, state, relays, True, memo(npos), npos,
+                             alive, link_ok, lo2, hi2, True, *sc)
 
     for _trial in range(30):
         npos = random_positions(rng, N + 1)
@@ -270,7 +279,7 @@ def test_link_check_is_the_python_link_check(los):
     flying[2] = True
     alive = np.append(flying, True)
     none = np.zeros(0, dtype=np.int64)
-    assert cc.route(2, GROUND, none, True, npos, alive, link_ok, lo2, hi2, True,
+    assert cc.route(2, GROUND, none, True, memo(npos), npos, alive, link_ok, lo2, hi2, True,
                     *sc) == cc.ROUTE_UNSURE
     for up in (0, 1):
         state = np.full(N, -1, dtype=np.int64)
@@ -387,7 +396,7 @@ def run_round(t, y, flying, plans, kinds, u, u_next, loss, m0, buf, round_k, rel
     return cc.status_round(t, y, np.arange(N, dtype=np.int64), flying, plans, kinds, u, u_next,
                            loss, 0.004, m0, buf.m_src, buf.m_dst, buf.m_via, buf.m_status,
                            buf.m_tact, buf.m_round, round_k, buf.r_t, buf.r_y, relays, relay_on,
-                           npos, alive, link_ok, lo2, hi2, lat, True, *sc, t_defer)
+                           memo(npos), npos, alive, link_ok, lo2, hi2, lat, True, *sc, t_defer)
 
 
 def python_round(c: Comms, t: float, flying, plans):
@@ -423,7 +432,7 @@ def test_status_round_is_the_python_round(los, planner_rows):
         y, flying, plans, alive, relay_ids, relays = round_setup(rng, planner_rows)
         npos = np.zeros((N + 1, 3))
         npos[GROUND] = GROUND_ENU_M
-        cc.node_positions(y, npos)
+        cc.node_positions(y, npos, memo(npos))
         assert np.array_equal(npos[:N], y[:, :3])
         for x in (a, b):
             set_nodes(x, npos, alive, relay_ids)
@@ -486,7 +495,7 @@ def test_status_round_leaves_to_python_without_writing(los):
         relays = np.array([NODES.index(r) for r in relay_ids], dtype=np.int64)
         npos = np.zeros((N + 1, 3))
         npos[GROUND] = GROUND_ENU_M
-        cc.node_positions(y, npos)
+        cc.node_positions(y, npos, memo(npos))
         set_nodes(c, npos, alive, relay_ids)
         py = python_round(c, 5.0, flying, plans)
         to_planner = [k for k, m in enumerate(py) if m.dst == NODES[planner]]
