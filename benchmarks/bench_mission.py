@@ -75,6 +75,9 @@ def main() -> None:
     pairs.sort(key=lambda p: p[0] / p[1])
     print("pairs (ours / jsbsim, sim-s/s): "
           + ", ".join(f"{a:.0f}/{b:.0f} = {a / b:.2f}x" for a, b in pairs))
+    best_ours, best_jsb = max(p[0] for p in pairs), max(p[1] for p in pairs)
+    print(f"best of each side (the earlier measure): {best_ours:.0f}/{best_jsb:.0f} = "
+          f"{best_ours / best_jsb:.2f}x")
     ours, jsb = pairs[len(pairs) // 2]
     write_result("mission_rtf_vs_jsbsim", ours, "sim-s/s", "jsbsim-c172x-single", jsb)
 
