@@ -100,9 +100,14 @@ class Stepping:
                     return done, False
                 stage = _RET_STAGE[ret]
                 todo = int(core.io[cq.IO_TODO])
+                # (the core ran the dynamics, and so the message stage, of the step it stopped
+                # in: unless it started in that step past them)
+                core_msgs = bool(core.io[cq.IO_DYN])
             else:
                 todo = 0
-            stage = self._finish_step(stage, hand_back=core is not None, todo=todo)
+                core_msgs = False
+            stage = self._finish_step(stage, hand_back=core is not None, todo=todo,
+                                      core_msgs=core_msgs)
             if stage == S_END:
                 return done + 1, self.finished()
             if self.finished():  # the step ends in Python, and the run with it
@@ -346,11 +351,13 @@ class Stepping:
         """One major step, all in Python (the reference the core reproduces)."""
         self._finish_step(S_DYN)
 
-    def _finish_step(self, stage: int, hand_back: bool = False, todo: int = 0) -> int:
+    def _finish_step(self, stage: int, hand_back: bool = False, todo: int = 0,
+                     core_msgs: bool = False) -> int:
         """Run the current step from ``stage`` (``S_*``) on; with ``hand_back``, stop at the
         first point the core can resume from (returns ``S_SENSE`` after the messages,
         ``S_GUIDE`` after planning), else finish the step (returns ``S_END``). ``todo``: the
-        sensing result the core handed over at ``S_SENSE_APPLY`` (< 0: the numpy path)."""
+        sensing result the core handed over at ``S_SENSE_APPLY`` (< 0: the numpy path);
+        ``core_msgs``: the core ran this step's message stage (else Python did, or does)."""
         if stage <= S_DYN:
             self.sim.advance(self.commands, self.substeps)
             self.t = round(self.t + self.dt, 9)
@@ -364,10 +371,12 @@ class Stepping:
             # Python goes on: cheaper than a round trip)
             if hand_back and not self._timed_due():
                 return S_SENSE
-        elif stage <= S_BEHAV:
+        elif stage <= S_BEHAV and core_msgs:
             # The core took this step past its message stage: only messages that wait for
             # a planning step can be due (see _horizon), and this step may plan on an event.
-            # Handled now, in order, as the message stage would have.
+            # Handled now, in order, as the message stage would have. (Not when Python ran
+            # this step's message stage: what its handling sent, due at once with no latency,
+            # is the next step's.)
             for msg in self.comms.due(self.t):
                 self._handle(msg)
         if stage <= S_SENSE:

@@ -92,6 +92,30 @@ def test_core_gives_the_python_run_of_the_demo_world(demo_world):
     same_run(*runs)
 
 
+def test_core_gives_the_python_run_with_no_latency(demo_world):
+    """Every link without latency: what a step's message handling sends is due at once, and
+    is the next step's to handle, however the step is taken (found by review: the core's
+    hand-back at sensing handled it in the same step)."""
+    d = demo_world
+    text = (ROOT / "assets/missions/counter.toml").read_text()
+    text = text.replace('"../', f'"{ROOT}/assets/')
+    text, k = re.subn(r"^default_latency_s = [0-9.]+", "default_latency_s = 0.0", text,
+                      flags=re.M)
+    text, m = re.subn(r"latency_s = [0-9.]+ \}", "latency_s = 0.0 }", text)
+    assert k == 1 and m >= 3
+    (d / "no_latency.toml").write_text(text)
+    runs = []
+    for core in (True, False):
+        loop = prepare(d / "no_latency.toml", d / "city.glb", d / "roads.geojson", None,
+                       d / "targets.geojson", 1, 300.0)
+        if not core:
+            loop._core = None
+        loop.run()
+        runs.append(loop)
+    assert {"look", "identified"} <= {e["type"] for e in runs[0].events}
+    same_run(*runs)
+
+
 def test_no_core_for_a_wind_it_cannot_sample(world):
     loop = prepare(world / "counter.toml", world / "city.glb", world / "roads.geojson", None,
                    world / "targets.geojson", 2, 5.0)
