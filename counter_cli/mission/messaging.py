@@ -13,6 +13,7 @@ from counter_cli.mission.agents import Agent, Task
 from counter_cli.mission.comms import DELIVERED
 from counter_cli.mission.comms_core import KIND_DEFER, KIND_NOOP, KIND_NOW
 from counter_cli.mission.runfiles import PHASES
+from counter_cli.rounding import round_exact
 
 FLYING = PHASES.index("flying")
 
@@ -199,12 +200,15 @@ class Messaging:
         # every round's courses in one call: the same bits as numpy's per-row arctan2 (on
         # contiguous copies, as before: numpy may take another loop for strided inputs)
         courses = np.degrees(np.arctan2(np.ascontiguousarray(y[:, :, 3]),
-                                        np.ascontiguousarray(y[:, :, 4]))).tolist()
-        payload_with = self._payload_with
+                                        np.ascontiguousarray(y[:, :, 4])))
+        # rounded as _payload_of rounds one value (Python's round, bit for bit)
+        pos = round_exact(y[:, :, :3], 3).tolist()
+        courses = round_exact(courses, 3).tolist()
         tasks = [self._payload_task(a) for a in flying]  # (the same in every round)
-        return [[(a, payload_with(task, x, yn, z, c))
-                 for a, task, (x, yn, z), c in zip(flying, tasks, pos, course, strict=True)]
-                for pos, course in zip(y[:, :, :3].tolist(), courses, strict=True)]
+        payload_with = self._payload_with
+        return [[(a, payload_with(task, p, c))
+                 for a, task, p, c in zip(flying, tasks, pos_k, course_k, strict=True)]
+                for pos_k, course_k in zip(pos, courses, strict=True)]
 
     def _rounds_from_core(self, rounds) -> None:
         """Log the status rounds the quiet-step core ran (``QuietCore.sent``): each message
@@ -264,7 +268,8 @@ class Messaging:
 
     def _payload_of(self, a: Agent, x: float, y: float, z: float,
                     course_deg: float) -> dict[str, Any]:
-        return self._payload_with(self._payload_task(a), x, y, z, course_deg)
+        return self._payload_with(self._payload_task(a), [round(x, 3), round(y, 3), round(z, 3)],
+                                  round(course_deg, 3))
 
     def _payload_task(self, a: Agent) -> tuple[str | None, str | None, float | None]:
         """The task part of a status payload of ``a``: ``(task target id, kind, claim s)``."""
@@ -275,9 +280,8 @@ class Messaging:
                 round(t.claim_s, 6) if math.isfinite(t.claim_s) else None)
 
     @staticmethod
-    def _payload_with(task: tuple, x: float, y: float, z: float,
-                      course_deg: float) -> dict[str, Any]:
-        """A status payload: position (m, ENU) and course (deg) rounded, then ``task``."""
-        return {"pos": [round(x, 3), round(y, 3), round(z, 3)],
-                "course_deg": round(course_deg, 3),
-                "task": task[0], "kind": task[1], "claim_s": task[2]}
+    def _payload_with(task: tuple, pos: list[float], course_deg: float) -> dict[str, Any]:
+        """A status payload: position (m, ENU) and course (deg), rounded to 3 decimals by the
+        caller, then ``task``."""
+        return {"pos": pos, "course_deg": course_deg, "task": task[0], "kind": task[1],
+                "claim_s": task[2]}
