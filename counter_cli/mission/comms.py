@@ -155,13 +155,24 @@ class Comms:
                  status: str, via: str | None, t_active_s: float | None) -> Message:
         """Record a message whose route and loss were decided elsewhere (the compiled status
         round): the next id, the log, and the queue when delivered."""
+        self.log_many(t_s, mtype, ((src, dst, payload, status, via, t_active_s),))
+        return self.log[-1]
+
+    def log_many(self, t_s: float, mtype: str, sent: Iterable[tuple]) -> None:
+        """:meth:`log_sent` of each ``(src, dst, payload, status, via, t_active_s)`` of
+        ``sent`` in turn, all sent at ``t_s`` with type ``mtype`` (one call's overhead)."""
+        t_s = float(t_s)
         mid = self._next_id
-        self._next_id = mid + 1
-        msg = Message(mid, mtype, src, dst, float(t_s), t_active_s, status, via, payload)
-        if status == DELIVERED and (dst, mtype) not in self.unacted:
-            heapq.heappush(self._queue, (t_active_s, mid, msg))
-        self.log.append(msg)
-        return msg
+        log = self.log
+        queue = self._queue
+        unacted = self.unacted
+        for src, dst, payload, status, via, t_active in sent:
+            msg = Message(mid, mtype, src, dst, t_s, t_active, status, via, payload)
+            if status == DELIVERED and (dst, mtype) not in unacted:
+                heapq.heappush(queue, (t_active, mid, msg))
+            log.append(msg)
+            mid += 1
+        self._next_id = mid
 
     def moved(self) -> None:
         """Positions, relays or live nodes changed: forget the hop (and route) answers given so

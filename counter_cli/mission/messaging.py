@@ -217,13 +217,13 @@ class Messaging:
         now: the core returns to Python before any of them changes.)"""
         payloads = self._round_payloads(np.stack([state for _t, state, _m in rounds]))
         nodes = self._core.node_ids
-        log_sent = self.comms.log_sent
+        log_many = self.comms.log_many
         for (t, _state, msgs), sends in zip(rounds, payloads, strict=True):
             payload = {a.row: p for a, p in sends}
-            for s, d, via, status, t_act in msgs:
-                log_sent(t, nodes[s], nodes[d], "status", payload[s], status,
-                         None if via < 0 else nodes[via],
-                         t_act if status == DELIVERED else None)
+            log_many(t, "status", [(nodes[s], nodes[d], payload[s], status,
+                                    None if via < 0 else nodes[via],
+                                    t_act if status == DELIVERED else None)
+                                   for s, d, via, status, t_act in msgs])
 
     def _status_kinds(self, out: np.ndarray) -> None:
         """How each status of a round now would be handled (:meth:`_message_kind`), into
