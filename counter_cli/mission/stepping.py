@@ -118,9 +118,10 @@ class Stepping:
         """How far the core may go from here: ``(steps, msg_step, timed_step)``, the step
         times in ``_t_ahead``. Step i of the call ends at ``_t_ahead[i]`` (step 0 is the
         current one when the call starts inside it); the core stops after the dynamics of the
-        first step with messages to handle or a link check (``msg_step``), before the
-        behaviours of the first with a status, plan or report retry due (``timed_step``);
-        -1: none. ``max_steps``: the steps left in the run.
+        first step with messages to handle (``msg_step``), before the behaviours of the first
+        with a plan or report retry due (``timed_step``); -1: none. ``max_steps``: the steps
+        left in the run. The link check and the status round are stops too unless the core
+        runs them itself (``QuietCore.comms_on``: then it stops only where they need Python).
 
         Messages whose handling changes nothing (:meth:`_message_kind`) do not stop the core;
         those that only refresh a planner's picture of a teammate's position wait for the
