@@ -249,11 +249,6 @@ class Comms:
         self._pairs[(a, b)] = pair
         return pair
 
-    def _link(self, a: str, b: str):
-        """The link between two nodes' kinds (None: none), looked up once per node pair."""
-        pair = self._pairs.get((a, b))
-        return (pair if pair is not None else self._pair(a, b))[0]
-
     def _latency(self, a: str, b: str) -> float:
         pair = self._pairs.get((a, b))
         return (pair if pair is not None else self._pair(a, b))[3]

@@ -1,7 +1,7 @@
 """The mission's quiet steps in one compiled call: many major steps at a time.
 
 Most 0.1 s major steps of a mission change nothing a Python decision reads: the vehicles fly
-their routes, nothing new comes into view, no message arrives, no status or plan is due. Those
+their routes, nothing new comes into view, no message arrives, no plan is due. Those
 steps are the same chain of compiled calls every time -- dynamics (:func:`.fused.fly_rows_in`
 with the wind grid sampled at the step's start), hazards (:func:`.hazards.after_dynamics`),
 sensing (:func:`.sensing._sense_step`), route following (:func:`.route_guidance._follow`) and

@@ -60,7 +60,7 @@ class Stepping:
         self.log.reserve(n_steps + 1)
         times = [self.t]
         for _ in range(n_steps):
-            times.append(round(times[-1] + self.dt, 9))
+            times.append(self._next_time(times[-1]))
         self._clock = times
         self._clock9 = [t + 1e-9 for t in times]
         self._clock_at = {t: k for k, t in enumerate(times)}
@@ -81,7 +81,7 @@ class Stepping:
 
         The stages of a step are those of :meth:`_finish_step`. The compiled core takes the
         dynamics, hazards, sensing, route following and log row of every step it can and
-        stops where Python has work (a message, a sensing result, a due status or plan, a
+        stops where Python has work (a message, a sensing result, a due plan, a
         behaviour about to act, an ending vehicle); Python then runs the step on from that
         stage and hands it back at the next point the core can resume from (after the
         messages: sensing; after planning: guidance) when :meth:`_core_ready` says so."""
@@ -205,16 +205,21 @@ class Stepping:
             return cap, -1, -1
         return n, stop if i_msg == stop else -1, stop if i_timed == stop else -1
 
+    def _next_time(self, t: float) -> float:
+        """The loop's clock one major step on from ``t`` (rounded to the nanosecond, so the
+        step times stay exact decimals)."""
+        return round(t + self.dt, 9)
+
     def _step_times(self, from_next: bool, count: int) -> tuple[list[float], list[float], int]:
         """``(times, times + 1e-9, k)``: ``times[k:k + count]`` are the ``count`` step times
         from the current step's (``from_next``: the next step's) on, as the loop's clock gives
-        them (``t = round(t + dt, 9)`` each step; the run's are kept in ``_clock``)."""
+        them (:meth:`_next_time` each step; the run's are kept in ``_clock``)."""
         k = self._clock_at.get(self.t)
         if k is None or k + from_next + count > len(self._clock):  # off the run's clock
             t = self.t
             out = [t] if not from_next else []
             while len(out) < count:
-                t = round(t + self.dt, 9)
+                t = self._next_time(t)
                 out.append(t)
             return out, [t + 1e-9 for t in out], 0
         return self._clock, self._clock9, k + from_next
@@ -361,7 +366,7 @@ class Stepping:
         ``core_msgs``: the core ran this step's message stage (else Python did, or does)."""
         if stage <= S_DYN:
             self.sim.advance(self.commands, self.substeps)
-            self.t = round(self.t + self.dt, 9)
+            self.t = self._next_time(self.t)
         if stage <= S_HAZ:
             self._after_dynamics()
         if stage <= S_MSG:

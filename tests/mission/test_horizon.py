@@ -89,6 +89,7 @@ def situation(rng: np.random.Generator, clock: list[float]):
         _clock_at={c: j for j, c in enumerate(clock)})
     st._message_kind = lambda msg: kinds[msg.id]
     st._step_times = lambda from_next, count: sp.Stepping._step_times(st, from_next, count)
+    st._next_time = lambda t: sp.Stepping._next_time(st, t)
     entry = int(rng.choice([cq.ENTRY_DYN, cq.ENTRY_SENSE, cq.ENTRY_GUIDE]))
     max_steps = int(rng.integers(1, 2 * CAP))
     max_steps = min(max_steps, len(clock) - 1 - k)
@@ -118,6 +119,7 @@ def test_off_the_clock_the_times_are_the_loops():
     """Off the run's clock (a time it does not hold) the step times are computed as the loop
     advances its clock."""
     st = SimpleNamespace(t=0.05, dt=DT, _clock=[], _clock9=[], _clock_at={})
+    st._next_time = lambda t: sp.Stepping._next_time(st, t)
     times, t9, k = sp.Stepping._step_times(st, True, 5)
     t, want = 0.05, []
     for _ in range(5):
