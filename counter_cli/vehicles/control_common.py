@@ -115,21 +115,36 @@ NFV = 10
 _S = math.sqrt(0.5)
 
 
+@numba.njit(cache=True, _nrt=False, inline="always")
+def _q_ned_scalar(y):
+    """The attitude quaternion ``(w, x, y, z)`` of body FRD wrt local NED from the state's
+    ``q_enu_from_frd``: ``Q_NED_FROM_ENU ⊗ q``, ``Q = [0, √½, √½, 0]``."""
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    return -_S * (qx + qy), _S * (qw + qz), _S * (qw - qz), _S * (qy - qx)
+
+
+@numba.njit(cache=True, _nrt=False)
+def roll_pitch_course_scalar(y):
+    """``(roll, pitch, course, ground speed)`` (rad, rad, rad, m/s) of one state ``y (13,)``:
+    the part of :func:`flight_vars_scalar` the MAV law needs (the same expressions, so the same
+    bits), without the yaw and flight-path angles (two ``atan2`` calls per step it would not
+    read)."""
+    w, x, yy, z = _q_ned_scalar(y)
+    roll = math.atan2(2.0 * (w * x + yy * z), 1.0 - 2.0 * (x * x + yy * yy))
+    s = 2.0 * (w * yy - z * x)
+    pitch = math.asin(min(max(s, -1.0), 1.0))
+    return roll, pitch, math.atan2(y[3], y[4]), math.hypot(y[3], y[4])
+
+
 @numba.njit(cache=True, _nrt=False)
 def flight_vars_scalar(y, air, out):
     """:func:`flight_vars` of one vehicle into ``out (NFV,)`` (``FV_*`` layout)."""
-    # q_ned_from_frd = Q_NED_FROM_ENU ⊗ q_enu_from_frd, Q = [0, √½, √½, 0].
-    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
-    w = -_S * (qx + qy)
-    x = _S * (qw + qz)
-    yy = _S * (qw - qz)
-    z = _S * (qy - qx)
-    out[FV_ROLL] = math.atan2(2.0 * (w * x + yy * z), 1.0 - 2.0 * (x * x + yy * yy))
-    s = 2.0 * (w * yy - z * x)
-    out[FV_PITCH] = math.asin(min(max(s, -1.0), 1.0))
+    roll, pitch, course, vh = roll_pitch_course_scalar(y)
+    w, x, yy, z = _q_ned_scalar(y)
+    out[FV_ROLL] = roll
+    out[FV_PITCH] = pitch
     out[FV_YAW] = math.atan2(2.0 * (w * z + x * yy), 1.0 - 2.0 * (yy * yy + z * z))
-    vh = math.hypot(y[3], y[4])
-    out[FV_COURSE] = math.atan2(y[3], y[4])
+    out[FV_COURSE] = course
     out[FV_GAMMA] = math.atan2(y[5], vh)
     out[FV_ALT] = air[rb.AIR_ALT]
     out[FV_VG] = vh
@@ -140,8 +155,15 @@ def flight_vars_scalar(y, air, out):
 
 @numba.njit(cache=True, _nrt=False)
 def wrap_pi_scalar(a):
-    """An angle wrapped into ``[-pi, pi)``."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    """An angle wrapped into ``[-pi, pi)``: ``(a + pi) % 2 pi - pi``.
+
+    Where ``a + pi`` already lies in ``[0, 2 pi)`` the remainder is that value itself, so it is
+    returned without the ``fmod`` call (the same bits: only the call is saved).
+    """
+    s = a + math.pi
+    if 0.0 <= s < 2.0 * math.pi:
+        return s - math.pi
+    return s % (2.0 * math.pi) - math.pi
 
 
 @numba.njit(cache=True, _nrt=False)

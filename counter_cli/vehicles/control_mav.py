@@ -31,17 +31,10 @@ from counter_cli.vehicles import rigid_body as rb
 from counter_cli.vehicles.aircraft import Fleet, control_slopes
 from counter_cli.vehicles.control_common import (
     COURSE_I_BAND_RAD,
-    FV_ALT,
-    FV_COURSE,
-    FV_PITCH,
-    FV_ROLL,
-    FV_V,
-    FV_VG,
-    NFV,
     Commands,
-    flight_vars_scalar,
     pi_sat_banded,
     pi_sat_scalar,
+    roll_pitch_course_scalar,
     wrap_pi_scalar,
 )
 from counter_cli.vehicles.earth import FlatEarth
@@ -72,15 +65,15 @@ I_COURSE, I_ROLL, I_ALT, I_SPEED = range(4)
 
 
 @numba.njit(cache=True, _nrt=False)
-def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, fv, defl):
+def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, defl):
     """One vehicle's cascaded PID (module docstring): surface commands into ``defl (3,)``,
     integrators ``integ (4,)`` advanced in place; returns the throttle command."""
-    flight_vars_scalar(y, air, fv)
+    roll, pitch, course, vg = roll_pitch_course_scalar(y)
     p, q, r = y[10], y[11], y[12]
     # Course -> roll, with the coordinated-turn bank of the feed-forward course rate.
     bank = g[G_BANK]
-    phi_ff = math.atan(fv[FV_VG] * rate_ff / G0_M_S2)
-    e_chi = wrap_pi_scalar(course_c - fv[FV_COURSE])
+    phi_ff = math.atan(vg * rate_ff / G0_M_S2)
+    e_chi = wrap_pi_scalar(course_c - course)
     phi_c, integ[I_COURSE] = pi_sat_banded(e_chi, integ[I_COURSE], g[G_COURSE_KP],
                                            g[G_COURSE_KI], -bank, bank, dt, phi_ff,
                                            COURSE_I_BAND_RAD)  # fmt: skip
@@ -89,20 +82,20 @@ def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, 
     lo_a = min(lo[0] * sa, hi[0] * sa)
     hi_a = max(lo[0] * sa, hi[0] * sa)
     kd_p = g[G_ROLL_KD] * p
-    ua, integ[I_ROLL] = pi_sat_scalar(phi_c - fv[FV_ROLL], integ[I_ROLL], g[G_ROLL_KP],
+    ua, integ[I_ROLL] = pi_sat_scalar(phi_c - roll, integ[I_ROLL], g[G_ROLL_KP],
                                       g[G_ROLL_KI], lo_a + kd_p, hi_a + kd_p, dt, 0.0)  # fmt: skip
     defl[0] = sa * (ua - kd_p)
     defl[2] = -c[C_SR] * g[G_YAW_KR] * r
     # Altitude -> pitch -> elevator.
     lim = g[G_PITCH_LIM]
-    dtheta, integ[I_ALT] = pi_sat_scalar(alt_c - fv[FV_ALT], integ[I_ALT], g[G_ALT_KP],
+    dtheta, integ[I_ALT] = pi_sat_scalar(alt_c - air[rb.AIR_ALT], integ[I_ALT], g[G_ALT_KP],
                                          g[G_ALT_KI], -lim, lim, dt, 0.0)  # fmt: skip
     theta_c = c[C_THETA] + dtheta
-    defl[1] = c[C_DE] + c[C_SE] * (g[G_PITCH_KP] * (theta_c - fv[FV_PITCH]) - g[G_PITCH_KD] * q)
+    defl[1] = c[C_DE] + c[C_SE] * (g[G_PITCH_KP] * (theta_c - pitch) - g[G_PITCH_KD] * q)
     for j in range(3):
         defl[j] = min(max(defl[j], lo[j]), hi[j])
     # Airspeed -> throttle.
-    thr, integ[I_SPEED] = pi_sat_scalar(speed_c - fv[FV_V], integ[I_SPEED], g[G_SPEED_KP],
+    thr, integ[I_SPEED] = pi_sat_scalar(speed_c - air[rb.AIR_VT], integ[I_SPEED], g[G_SPEED_KP],
                                         g[G_SPEED_KI], 0.0, 1.0, dt, c[C_THR])  # fmt: skip
     return thr
 
@@ -110,10 +103,9 @@ def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, 
 @numba.njit(cache=True)
 def _mav_many(y, air, alt_c, course_c, speed_c, rate_ff, gains, consts, lo, hi, integ, dt,
               defl, thr):  # fmt: skip
-    fv = np.empty(NFV)
     for i in range(y.shape[0]):
         thr[i] = mav_law(y[i], air[i], alt_c[i], course_c[i], speed_c[i], rate_ff[i], gains[i],
-                         consts[i], lo[i], hi[i], integ[i], dt, fv, defl[i])  # fmt: skip
+                         consts[i], lo[i], hi[i], integ[i], dt, defl[i])  # fmt: skip
 
 
 class MavAutopilot:

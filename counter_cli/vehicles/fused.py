@@ -43,7 +43,6 @@ from numba.extending import intrinsic
 from counter_cli.vehicles import rigid_body as rb
 from counter_cli.vehicles.aero_tables import N_SLOTS, compile_packed
 from counter_cli.vehicles.aircraft import rk4_vehicle
-from counter_cli.vehicles.control_common import NFV
 from counter_cli.vehicles.control_mav import mav_law
 from counter_cli.vehicles.control_suav import G_BANK, ndi_law, ndi_scratch
 
@@ -127,7 +126,7 @@ def fly_scratch(n_gains, n_consts, n_integ, n_meta):
     # share idx, frac and base with the RK4 step).
     return (np.empty(ns), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
             np.empty(3), np.empty(n_gains), np.empty(n_consts), np.empty(n_integ), np.empty(3),
-            np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(NFV),
+            np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3),
             np.empty(rb.NAIR), np.empty(6), np.empty(6), np.empty(5), np.empty(3),
             np.zeros(5, dtype=np.int64), np.zeros(5), np.empty(N_SLOTS), np.empty(4 * ns),
             np.empty(ns), np.empty(ns), np.empty((3, 3)), np.empty(3), np.empty(3),
@@ -161,7 +160,7 @@ def fly_rows_in(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
     times keeps one and spares the allocations)."""
     if n_steps <= 0 or r1 <= r0:
         return
-    (yi, di, sc, loi, hii, afac, alim, gi, csi, ii, cgi, jm, ji, wx, dcmd, fv, air, fm, co, x,
+    (yi, di, sc, loi, hii, afac, alim, gi, csi, ii, cgi, jm, ji, wx, dcmd, air, fm, co, x,
      rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, base, nd) = scratch  # fmt: skip
     (nco, nfm, nx, nrates, _idx, _frac, ntv, _base, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
      nrem) = nd  # fmt: skip
@@ -177,7 +176,7 @@ def fly_rows_in(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
                 _borrow(wind_extra), _borrow(yi), _borrow(di), _borrow(sc), _borrow(loi),
                 _borrow(hii), _borrow(afac), _borrow(alim), _borrow(gi), _borrow(csi), _borrow(ii),
                 _borrow(cgi), _borrow(jm), _borrow(ji), _borrow(wx), _borrow(dcmd),
-                _borrow(fv), _borrow(air), _borrow(fm), _borrow(co), _borrow(x), _borrow(rates),
+                _borrow(air), _borrow(fm), _borrow(co), _borrow(x), _borrow(rates),
                 _borrow(idx), _borrow(frac), _borrow(acc), _borrow(ks), _borrow(ys), _borrow(yn),
                 _borrow(c3), _borrow(v3), _borrow(r3), _borrow(base), _borrow(nco), _borrow(nfm),
                 _borrow(nx), _borrow(nrates), _borrow(ntv),
@@ -191,7 +190,7 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
                 gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
                 chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind,
                 wind_extra, yi, di, sc, loi, hii, afac, alim, gi, csi, ii, cgi, jm, ji, wx,
-                dcmd, fv, air, fm, co, x, rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, base,
+                dcmd, air, fm, co, x, rates, idx, frac, acc, ks, ys, yn, c3, v3, r3, base,
                 nco, nfm, nx, nrates, ntv, nb, ndem, nulo, nuhi, nu, nfix, namat, nrhs,
                 nrem):  # fmt: skip
     """:func:`_fly_rows` on borrowed views (the last arguments are its scratch)."""
@@ -234,7 +233,7 @@ def _fly_rows_b(r0, r1, n_steps, t0, dt, closed_loop, y, defl, thrust, surf_cmd,
                 _air_data_inl(yi, earth, wind, wx, air, c3, v3, r3, True)
                 if mav:
                     thr = _mav_law_inl(yi, air, alt_c[i], course_c[i], speed_c[i], rate_ff[i],
-                                       gi, csi, loi, hii, ii, dt, fv, dcmd)  # fmt: skip
+                                       gi, csi, loi, hii, ii, dt, dcmd)  # fmt: skip
                 else:
                     # From the second step on, the last RK4 step's deflection lookups (in
                     # idx, frac, base) are those of di: the law reuses them.
