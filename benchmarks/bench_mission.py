@@ -10,10 +10,11 @@ short warm-up run).
 
 Baseline, measured in the same invocation: JSBSim's c172x trimmed in cruise at 120 Hz, one
 aircraft (``bench_dynamics.jsbsim_rate``, itself best of three short runs), as simulated seconds
-per wall second. The two are measured in adjacent pairs (our run, then JSBSim's), five pairs,
-and the figure is the pair with the median ratio: the development host's speed drifts with other
-tenants by tens of per cent within seconds, which a ratio of two measurements taken a second
-apart cancels and best-of-each-side does not. The issue's target is the whole team at >= 3x
+per wall second. The two are measured in adjacent pairs (the best of three runs of ours, then
+JSBSim's, itself the best of three: the same estimator on both sides), five pairs, and the
+figure is the pair with the median ratio: the development host's speed drifts with other
+tenants by tens of per cent within seconds, which a ratio of two measurements taken a few
+seconds apart cancels and best-of-each-side does not. The issue's target is the whole team at >= 3x
 that single aircraft. Skipped when jsbsim is not installed.
 
 Writes out/bench/mission_rtf_vs_jsbsim.json.
@@ -31,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT, write_result  # noqa: E402
 
 PAIRS = 5
+REPEATS = 3  # each side of a pair is the best of three runs (jsbsim_rate's own repeats)
 PLACEMENTS = [
     {"mode": "road", "road": "Village Main Street", "along_m": 60.0, "type": "tank"},
     {"mode": "road", "road": "South Arterial", "along_m": 700.0, "against": True,
@@ -39,6 +41,13 @@ PLACEMENTS = [
     {"mode": "parking", "count": 3, "type": "random", "heading": "uniform"},
     {"mode": "normal", "mean": [0.0, 0.0], "sigma": [60.0, 60.0], "count": 3, "type": "random"},
 ]
+
+
+def mission_rate(loop) -> float:
+    """Simulated seconds per wall second of one run of a prepared mission loop."""
+    t0 = time.perf_counter()
+    loop.run()
+    return loop.t / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -62,10 +71,7 @@ def main() -> None:
         prepare(*args, 5.0).run()  # warm-up: numba compilation
         pairs = []  # (ours, JSBSim's) sim-s/s, measured a second apart
         for _ in range(PAIRS):
-            loop = prepare(*args, 600.0)
-            t0 = time.perf_counter()
-            loop.run()
-            ours = loop.t / (time.perf_counter() - t0)
+            ours = max(mission_rate(prepare(*args, 600.0)) for _ in range(REPEATS))
             rate = jsbsim_rate(1, 6000)
             pairs.append((ours, None if rate is None else rate / 120.0))
     if pairs[0][1] is None:
