@@ -48,7 +48,7 @@ from counter_cli.mission.route_guidance import _follow
 from counter_cli.mission.runfiles import PHASES
 from counter_cli.mission.sensing import _sense_step
 from counter_cli.vehicles.fused import fly_rows_in, fly_scratch
-from counter_cli.vehicles.rigid_body import AIR_VT, NAIR, air_data_many
+from counter_cli.vehicles.rigid_body import airspeed_many
 from counter_cli.wind.field import _interp_point
 
 STOWED, FLYING = PHASES.index("stowed"), PHASES.index("flying")
@@ -122,7 +122,7 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
               gains, consts, lo, hi, act_tau, act_rate, max_thrust, eng_tau, tix, area, span,
               chord, cg, mass, jmat, jinv, ci, cf, meta, vals, earth, wind_p,
               # the wind grid and scratch
-              has_grid, w_flat, w_geom, w_prof, pos_scratch, wind, air, airspeed,
+              has_grid, w_flat, w_geom, w_prof, pos_scratch, wind, airspeed,
               # hazards (hazards.after_dynamics)
               phase, carrier, prev_pos, prev_vel, t_launch_s, endurance_s, flying_code,
               stowed_code, has_scene, tri, box, tstart, grid, cell_start, cell_items, cell_top,
@@ -253,12 +253,10 @@ def run_steps(io, fio, t_step, sim_t0, nsub, dt,
             for r in range(n):
                 n_done -= done[r]
             ended = n_done != 0  # (done flags only ever turn on)
-        # the log row, with the air data of the wind the next step's dynamics also use
+        # the log row, with the airspeed in the wind the next step's dynamics also use
         _sample_wind(y, has_grid, w_flat, w_geom, w_prof, pos_scratch, wind)
         have_wind = True
-        air_data_many(y, earth, wind_p, wind, air)
-        for r in range(n):
-            airspeed[r] = air[r, AIR_VT]
+        airspeed_many(y, earth, wind_p, wind, airspeed)
         k = k0 + io[IO_RECS]
         b_time[k] = t
         record_row(k, t, y, airspeed, phase, flying_code, stowed_code, t_launch_s,
@@ -297,8 +295,7 @@ class QuietCore:
         self.fio[FIO_RESERVE_S] = loop.m.recovery.reserve_s
         self._build_comms(loop)
         wind_args = empty_grid() if grid is None else (True, grid._vel, grid._geom, grid._prof)
-        self._wind = (*wind_args, np.zeros((n, 3)), np.zeros((n, 3)),
-                      np.zeros((n, NAIR)), np.zeros(n))
+        self._wind = (*wind_args, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
         self._static_sense = loop._sensing._args
         # behaviour trips (filled by the loop's readiness check)
         self.prox_xy = np.zeros((n, 2))

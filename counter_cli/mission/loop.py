@@ -67,7 +67,6 @@ from counter_cli.targets.model import TargetSet
 from counter_cli.vehicles.aircraft import Fleet
 from counter_cli.vehicles.control_common import Commands
 from counter_cli.vehicles.fly import Simulation
-from counter_cli.vehicles.rigid_body import AIR_VT
 from counter_cli.vehicles.trim import state_for, trim_level
 from counter_cli.wind.field import GridWind
 
@@ -911,7 +910,7 @@ class MissionLoop(Stepping, Messaging, Planning):
     # --- logging --------------------------------------------------------------------------
     def record(self) -> None:
         """Log this step's row (one compiled call into the log's buffers)."""
-        airspeed = self.sim.air()[:, AIR_VT]
+        airspeed = self.sim.airspeed()
         k = self.log.next_row(self.t)
         b = self.log.buffers
         record_row(k, self.t, self.sim.y, airspeed, self.phase, FLYING, STOWED, self._t_launch,

@@ -72,7 +72,9 @@ def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, 
     p, q, r = y[10], y[11], y[12]
     # Course -> roll, with the coordinated-turn bank of the feed-forward course rate.
     bank = g[G_BANK]
-    phi_ff = math.atan(vg * rate_ff / G0_M_S2)
+    phi_ff = vg * rate_ff / G0_M_S2
+    if phi_ff != 0.0:  # (atan(±0) is ±0: a straight leg needs no call)
+        phi_ff = math.atan(phi_ff)
     e_chi = wrap_pi_scalar(course_c - course)
     phi_c, integ[I_COURSE] = pi_sat_banded(e_chi, integ[I_COURSE], g[G_COURSE_KP],
                                            g[G_COURSE_KI], -bank, bank, dt, phi_ff,

@@ -117,6 +117,13 @@ class Simulation:
                          self.wind(self.t, self.y[:, :3]), air)  # fmt: skip
         return air
 
+    def airspeed(self) -> np.ndarray:
+        """True airspeed ``(n,)`` m/s of the current state (the ``AIR_VT`` of :meth:`air`)."""
+        out = np.empty(self.fleet.n)
+        rb.airspeed_many(self.y, self._earth_p, self._wind_p, self.wind(self.t, self.y[:, :3]),
+                         out)  # fmt: skip
+        return out
+
     def autopilot(self, commands: Commands) -> tuple[np.ndarray, np.ndarray]:
         """Surface ``(n, 3)`` and throttle ``(n,)`` commands for ``commands``."""
         air = self.air()

@@ -285,15 +285,12 @@ def air_data_scalar(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp):
     air_data_core(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp, True)
 
 
-@numba.njit(cache=True)
-def air_data_core(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp, atmosphere):
-    """:func:`air_data_scalar`; with ``atmosphere`` False the temperature, pressure, density and
-    speed of sound already in ``out`` are used (held) instead of US-76 at the new altitude."""
+@numba.njit(cache=True, inline="always", _nrt=False)
+def air_velocity_body(y, earth, wind, wind_extra, c_tmp, v_tmp, r_tmp):
+    """The air-relative velocity of state ``y (13,)`` in body axes into ``r_tmp (3,)`` (m/s);
+    returns ``(altitude m, true airspeed m/s)``. Wind as :func:`air_data_scalar`;
+    ``c_tmp (3, 3)`` and ``v_tmp (3,)`` are scratch."""
     alt = dcm_e_from_ned_scalar(y, earth, c_tmp)  # c_tmp = C_E_from_NED (reads y[0:3])
-    if atmosphere:
-        t_k, p_pa, rho, a = us76_scalar(alt)
-    else:
-        t_k, p_pa, rho, a = out[AIR_T], out[AIR_P], out[AIR_RHO], out[AIR_A]
     # Wind in local ENU, then in NED, then in E.
     we, wn, wu = wind_extra[0], wind_extra[1], wind_extra[2]
     kind = wind[WIND_KIND]
@@ -311,7 +308,19 @@ def air_data_core(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp, atmosphe
         v_tmp[i] = y[3 + i] - (c_tmp[i, 0] * wn + c_tmp[i, 1] * we - c_tmp[i, 2] * wu)
     _rot_inv_at(y, 6, v_tmp, r_tmp)  # air-relative velocity in body axes
     u, v, w = r_tmp[0], r_tmp[1], r_tmp[2]
-    vt = math.sqrt(u * u + v * v + w * w)
+    return alt, math.sqrt(u * u + v * v + w * w)
+
+
+@numba.njit(cache=True)
+def air_data_core(y, earth, wind, wind_extra, out, c_tmp, v_tmp, r_tmp, atmosphere):
+    """:func:`air_data_scalar`; with ``atmosphere`` False the temperature, pressure, density and
+    speed of sound already in ``out`` are used (held) instead of US-76 at the new altitude."""
+    alt, vt = air_velocity_body(y, earth, wind, wind_extra, c_tmp, v_tmp, r_tmp)
+    if atmosphere:
+        t_k, p_pa, rho, a = us76_scalar(alt)
+    else:
+        t_k, p_pa, rho, a = out[AIR_T], out[AIR_P], out[AIR_RHO], out[AIR_A]
+    u, v, w = r_tmp[0], r_tmp[1], r_tmp[2]
     out[AIR_ALT] = alt
     out[AIR_T] = t_k
     out[AIR_P] = p_pa
@@ -423,6 +432,17 @@ def air_data_many(y, earth, wind, wind_extra, out):
     r_tmp = np.empty(3)
     for i in range(y.shape[0]):
         air_data_scalar(y[i], earth, wind, wind_extra[i], out[i], c_tmp, v_tmp, r_tmp)
+
+
+@numba.njit(cache=True)
+def airspeed_many(y, earth, wind, wind_extra, out):
+    """True airspeed ``out (n,)`` (m/s) of states ``y (n, 13)``: the ``AIR_VT`` of
+    :func:`air_data_many`, bit for bit, without the atmosphere and the angles."""
+    c_tmp = np.empty((3, 3))
+    v_tmp = np.empty(3)
+    r_tmp = np.empty(3)
+    for i in range(y.shape[0]):
+        out[i] = air_velocity_body(y[i], earth, wind, wind_extra[i], c_tmp, v_tmp, r_tmp)[1]
 
 
 @numba.njit(cache=True)

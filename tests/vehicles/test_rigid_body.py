@@ -177,3 +177,22 @@ def test_python_force_function_and_external_force():
     ext[:, 2] = -mass.mass_kg * F.G0_M_S2
     traj = propagate(Model(earth, mass, None, external_fm=ext), y0, 0.01, 200)
     assert np.allclose(traj.y[-1, :, :3], y0[:, :3], atol=1e-9)
+
+
+@pytest.mark.parametrize("earth", [FlatEarth(), WGS84Earth()], ids=["flat", "wgs84"])
+def test_airspeed_alone_is_the_air_data_airspeed_bit_for_bit(earth):
+    """The mission log's airspeed (no atmosphere, no angles) against the full air data."""
+    rng = np.random.default_rng(11)
+    n = 50
+    y = tumbling_start(earth, n)
+    y[:, 3:6] += rng.normal(scale=15.0, size=(n, 3))
+    q = rng.normal(size=(n, 4))
+    y[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    wind = rb.wind_params("linear", (4.0, -3.0, 0.5), (0.01, 0.02, 0.0), 8000.0)
+    extra = rng.normal(scale=2.0, size=(n, 3))
+    air = np.empty((n, rb.NAIR))
+    rb.air_data_many(y, earth.params(), wind, extra, air)
+    vt = np.empty(n)
+    rb.airspeed_many(y, earth.params(), wind, extra, vt)
+    assert vt.tobytes() == air[:, rb.AIR_VT].copy().tobytes()
+    assert np.all(vt > 0.0)
