@@ -18,6 +18,9 @@ nearest float to the decimal (IEEE division is correctly rounded); a zero keeps 
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 _SPLIT = 134217729.0  # 2**27 + 1: Veltkamp's splitter for float64
@@ -32,26 +35,42 @@ def round_exact(x: np.ndarray, digits: int) -> np.ndarray:
     if not 0 <= digits <= 6:
         raise ValueError(f"digits must be in 0..6, not {digits}")
     x = np.asarray(x, dtype=np.float64)
+    flat = np.ascontiguousarray(x).reshape(-1)
+    out = np.empty_like(flat)
     s = float(10**digits)
-    with np.errstate(invalid="ignore", over="ignore"):  # (inf and NaN: Python's round below)
-        return _round(x, s, digits)
+    # (compiled: the mission loop rounds a few dozen values at a time, where numpy's
+    # per-operation overhead was most of the cost)
+    if _round_into(flat, s, out):
+        for k in np.flatnonzero(~(np.abs(flat) < 2.0**51 / s)):
+            out[k] = round(float(flat[k]), digits)
+    return out.reshape(x.shape)
 
 
-def _round(x: np.ndarray, s: float, digits: int) -> np.ndarray:
-    q = x * s
-    c = _SPLIT * x
-    hi = c - (c - x)
-    lo = x - hi
-    err = (hi * s - q) + lo * s  # exactly x * s - q
-    fq = np.floor(q)
-    n = np.rint(q)  # ties to even, right unless q is itself a half-integer
-    twice = 2.0 * q  # (exact; q - floor(q) is not, for |q| < 1)
-    half = (np.floor(twice) == twice) & (fq != q)
-    n = np.where(half & (err > 0.0), fq + 1.0, np.where(half & (err < 0.0), fq, n))
-    out = np.where(n == 0.0, np.copysign(0.0, x), n / s)
-    odd = ~(np.abs(x) < 2.0**51 / s)  # (NaN and inf too)
-    if odd.any():
-        flat = out.reshape(-1)
-        for k in np.flatnonzero(odd.reshape(-1)):
-            flat[k] = round(float(x.reshape(-1)[k]), digits)
-    return out
+@numba.njit(cache=True)
+def _round_into(x, s, out):
+    """``out[k]`` = ``x[k]`` (1-D) rounded to the decimals of scale ``s`` = 10**digits, by
+    the method of the module docstring; returns whether some element is left to Python's
+    ``round`` (not finite, or ``|x| * s`` at least 2**51: its ``out`` is a placeholder)."""
+    lim = 2.0**51 / s
+    odd = False
+    for k in range(x.shape[0]):
+        v = x[k]
+        if not abs(v) < lim:  # (NaN and inf too)
+            out[k] = v
+            odd = True
+            continue
+        q = v * s
+        c = _SPLIT * v
+        hi = c - (c - v)
+        lo = v - hi
+        err = (hi * s - q) + lo * s  # exactly v * s - q
+        fq = math.floor(q)
+        n = np.rint(q)  # ties to even, right unless q is itself a half-integer
+        twice = 2.0 * q  # (exact; q - floor(q) is not, for |q| < 1)
+        if math.floor(twice) == twice and fq != q:
+            if err > 0.0:
+                n = fq + 1.0
+            elif err < 0.0:
+                n = fq
+        out[k] = math.copysign(0.0, v) if n == 0.0 else n / s
+    return odd

@@ -44,5 +44,9 @@ def test_shapes_nan_and_bad_digits():
     got = round_exact(x, 3)
     assert got.shape == (2, 2) and math.isnan(got[1, 0])
     assert got[0].tolist() == [round(1.0005, 3), round(-2.0015, 3)]
+    strided = np.arange(24.0).reshape(4, 6)[:, ::2] / 7.0  # (a view: rounded as a copy)
+    assert same_bits(round_exact(strided, 3), python_round(strided, 3))
+    assert round_exact(np.float64(2.675), 2).shape == ()
+    assert round_exact(2.675, 2) == round(2.675, 2)
     with pytest.raises(ValueError, match="digits"):
         round_exact(x, 7)

@@ -155,19 +155,18 @@ class Comms:
                  status: str, via: str | None, t_active_s: float | None) -> Message:
         """Record a message whose route and loss were decided elsewhere (the compiled status
         round): the next id, the log, and the queue when delivered."""
-        self.log_many(t_s, mtype, ((src, dst, payload, status, via, t_active_s),))
+        self.log_many(mtype, ((t_s, src, dst, payload, status, via, t_active_s),))
         return self.log[-1]
 
-    def log_many(self, t_s: float, mtype: str, sent: Iterable[tuple]) -> None:
-        """:meth:`log_sent` of each ``(src, dst, payload, status, via, t_active_s)`` of
-        ``sent`` in turn, all sent at ``t_s`` with type ``mtype`` (one call's overhead)."""
-        t_s = float(t_s)
+    def log_many(self, mtype: str, sent: Iterable[tuple]) -> None:
+        """:meth:`log_sent` of each ``(t_s, src, dst, payload, status, via, t_active_s)`` of
+        ``sent`` in turn, all of type ``mtype`` (one call's overhead)."""
         mid = self._next_id
         log = self.log
         queue = self._queue
         unacted = self.unacted
-        for src, dst, payload, status, via, t_active in sent:
-            msg = Message(mid, mtype, src, dst, t_s, t_active, status, via, payload)
+        for t_s, src, dst, payload, status, via, t_active in sent:
+            msg = Message(mid, mtype, src, dst, float(t_s), t_active, status, via, payload)
             if status == DELIVERED and (dst, mtype) not in unacted:
                 heapq.heappush(queue, (t_active, mid, msg))
             log.append(msg)

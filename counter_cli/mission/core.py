@@ -41,7 +41,6 @@ import numba
 import numpy as np
 
 from counter_cli.mission import comms_core as cc
-from counter_cli.mission.comms import STATUS_CODES
 from counter_cli.mission.hazards import after_dynamics
 from counter_cli.mission.record import record_row
 from counter_cli.mission.route_guidance import _follow
@@ -386,27 +385,18 @@ class QuietCore:
             self._comms_inputs()
         return run_steps(self.io, self.fio, t_step, sim_t0, *self._arguments())
 
-    def sent(self) -> list[tuple[float, np.ndarray, list[tuple[int, int, int, str, float]]]]:
-        """The status rounds of the last call: ``(t_s, state (n, Y_COLS), messages)`` each,
-        messages as ``(sender row, receiver node, relay node or -1, status, t_active_s)`` in
-        send order."""
-        n_rounds = int(self.io[IO_ROUNDS])
-        n_msgs = int(self.io[IO_MSGS])
-        out = []
-        src = self.m_src[:n_msgs].tolist()
-        dst = self.m_dst[:n_msgs].tolist()
-        via = self.m_via[:n_msgs].tolist()
-        st = self.m_status[:n_msgs].tolist()
-        tact = self.m_tact[:n_msgs].tolist()
-        rnd = self.m_round[:n_msgs].tolist()
-        m = 0
-        for k in range(n_rounds):
-            msgs = []
-            while m < n_msgs and rnd[m] == k:
-                msgs.append((src[m], dst[m], via[m], STATUS_CODES[st[m]], tact[m]))
-                m += 1
-            out.append((float(self.r_t[k]), self.r_y[k], msgs))
-        return out
+    def sent(self) -> tuple[list[float], np.ndarray, list[tuple[int, int, int, int, int, float]]]:
+        """The status rounds of the last call: their times ``(rounds,)`` s, their states
+        ``(rounds, n, Y_COLS)`` (a view of the buffer, valid until the next call) and all
+        their messages in send order, as ``(round, sender row, receiver node, relay node or -1,
+        status code (comms_core ``ST_*``), t_active_s)``."""
+        k = int(self.io[IO_ROUNDS])
+        m = int(self.io[IO_MSGS])
+        # (the columns as lists, zipped: one C loop, no Python work per message)
+        msgs = list(zip(self.m_round[:m].tolist(), self.m_src[:m].tolist(),
+                        self.m_dst[:m].tolist(), self.m_via[:m].tolist(),
+                        self.m_status[:m].tolist(), self.m_tact[:m].tolist(), strict=True))
+        return self.r_t[:k].tolist(), self.r_y[:k], msgs
 
     def _arguments(self) -> tuple:
         """The arguments after ``sim_t0``, gathered again only when one of the loop's arrays

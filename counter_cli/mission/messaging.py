@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 
 from counter_cli.mission.agents import Agent, Task
-from counter_cli.mission.comms import DELIVERED
-from counter_cli.mission.comms_core import KIND_DEFER, KIND_NOOP, KIND_NOW
+from counter_cli.mission.comms import STATUS_CODES
+from counter_cli.mission.comms_core import KIND_DEFER, KIND_NOOP, KIND_NOW, ST_DELIVERED
 from counter_cli.mission.runfiles import PHASES
 from counter_cli.rounding import round_exact
 
@@ -129,8 +129,9 @@ class Messaging:
         if dst == "ground":
             return  # the operator's situational picture: nothing to decide
         p = msg.payload
-        a = self._agent(dst)
-        src = self._agent(msg.src)
+        agent_by_id = self._agent_by_id  # (_agent inlined: most messages are statuses)
+        a = agent_by_id.get(dst)
+        src = agent_by_id.get(msg.src)
         if a is not None and src is not None:
             tgt = -1 if p["task"] is None else self._target_of(p["task"])
             # (the payload's position list as it is: the planner reads it as an array,
@@ -215,15 +216,15 @@ class Messaging:
         with its payload as :meth:`_status` builds it from the round's state, and the route,
         loss and activation time the core decided. (The senders and their tasks are those of
         now: the core returns to Python before any of them changes.)"""
-        payloads = self._round_payloads(np.stack([state for _t, state, _m in rounds]))
+        t_round, y_round, msgs = rounds
+        payloads = [{a.row: p for a, p in sends} for sends in self._round_payloads(y_round)]
         nodes = self._core.node_ids
-        log_many = self.comms.log_many
-        for (t, _state, msgs), sends in zip(rounds, payloads, strict=True):
-            payload = {a.row: p for a, p in sends}
-            log_many(t, "status", [(nodes[s], nodes[d], payload[s], status,
-                                    None if via < 0 else nodes[via],
-                                    t_act if status == DELIVERED else None)
-                                   for s, d, via, status, t_act in msgs])
+        via_of = [*nodes, None]  # by relay node; -1 (none) picks the last entry
+        codes = STATUS_CODES
+        self.comms.log_many("status", [
+            (t_round[k], nodes[s], nodes[d], payloads[k][s], codes[st], via_of[via],
+             t_act if st == ST_DELIVERED else None)
+            for k, s, d, via, st, t_act in msgs])
 
     def _status_kinds(self, out: np.ndarray) -> None:
         """How each status of a round now would be handled (:meth:`_message_kind`), into
