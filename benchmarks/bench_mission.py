@@ -14,8 +14,8 @@ per wall second. The two are measured in adjacent pairs (the best of three runs 
 JSBSim's, itself the best of three: the same estimator on both sides), five pairs, and the
 figure is the pair with the median ratio: the development host's speed drifts with other
 tenants by tens of per cent within seconds, which a ratio of two measurements taken a few
-seconds apart cancels and best-of-each-side does not. The issue's target is the whole team at >= 3x
-that single aircraft. Skipped when jsbsim is not installed.
+seconds apart cancels and best-of-each-side does not. The issue's target is the whole team at
+>= 3x that single aircraft. Skipped when jsbsim is not installed.
 
 Writes out/bench/mission_rtf_vs_jsbsim.json.
 """
@@ -69,7 +69,7 @@ def main() -> None:
         args = (ROOT / "assets/missions/counter.toml", d / "city.glb", d / "roads.geojson",
                 ROOT / "assets/wind/wind.nc", d / "targets.geojson", 1)
         prepare(*args, 5.0).run()  # warm-up: numba compilation
-        pairs = []  # (ours, JSBSim's) sim-s/s, measured a second apart
+        pairs = []  # (ours, JSBSim's) sim-s/s, measured seconds apart
         for _ in range(PAIRS):
             ours = max(mission_rate(prepare(*args, 600.0)) for _ in range(REPEATS))
             rate = jsbsim_rate(1, 6000)
