@@ -375,6 +375,11 @@ def parse_mission(doc: dict[str, Any], path: str | os.PathLike[str]) -> Mission:
     types = [v.type for v in vehicles]
     if len(set(types)) != len(types):
         raise c.fail("two [[vehicle]] tables have the same type")
+    labels = [v.label for v in vehicles]
+    if len(set(labels)) != len(labels):  # (vehicle ids are LABEL-k: they would collide)
+        same = sorted({t for t in types if labels.count(t.upper()) > 1})
+        raise c.fail(f"vehicle types {', '.join(map(repr, same))} differ only in case "
+                     "(their vehicles' ids would be the same)")
     for v in vehicles:
         if v.stows is not None and v.stows not in types:
             raise c.fail(f"vehicle {v.type!r}: stows unknown vehicle type {v.stows!r}")

@@ -51,6 +51,7 @@ def edited(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
     ('airframe = "../vehicles/mav.toml"', 'airframe = "nope.toml"', "airframe file 'nope.toml'"),
     ('sensor = "../sensors/mav_camera.toml"', 'sensor = "cam.toml"', "sensor file 'cam.toml'"),
     ("\ncount = 4", "\ncount = 5", "5 mav vehicles but stowage for only 4"),
+    ('type = "suav"', 'type = "MAV"', "vehicle types 'MAV', 'mav' differ only in case"),
     ('assignment = "iterative"', 'assignment = "magic"', "assignment must be one of"),
     ('task_order = "counter"', 'task_order = "chess"', "task_order must be one of"),
     ('pattern = "serpentine"', 'pattern = "zigzag"', "pattern must be one of"),
