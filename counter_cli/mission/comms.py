@@ -114,17 +114,23 @@ class Comms:
         self._u_list: list[float] = []
         self._u_next = 0
 
-    def uniforms(self, at_least: int) -> np.ndarray:
-        """The block of loss uniforms with at least ``at_least`` unused from
-        :attr:`_u_next` on (the unused rest moved to the front of a new block when short);
-        whoever uses some advances ``_u_next`` past them."""
+    def uniforms(self, at_least: int) -> tuple[np.ndarray, int]:
+        """``(block, first)``: the block of loss uniforms and the index of its first unused
+        one, with at least ``at_least`` unused from there on (the unused rest moved to the
+        front of a new block when short). Whoever draws from the block in place (the compiled
+        status round) says how far with :meth:`used_to`."""
         left = len(self._u) - self._u_next
         if left < at_least:
             fresh = self.rng.random(max(DRAW_BLOCK, 2 * at_least))
             self._u = np.concatenate([self._u[self._u_next:], fresh])
             self._u_list = self._u.tolist()
             self._u_next = 0
-        return self._u
+        return self._u, self._u_next
+
+    def used_to(self, index: int) -> None:
+        """The uniforms of the current block before ``index`` are drawn (the next draw, or
+        :meth:`uniforms`, starts there)."""
+        self._u_next = int(index)
 
     def _draw(self) -> float:
         """The next loss uniform (the generator's next value)."""

@@ -343,6 +343,7 @@ class QuietCore:
         self.fio[FIO_STATUS_PERIOD] = loop.m.planning.status_period_s
         # uniforms one call may need at most, were every round's every message relayed
         self._u_need = 2 * n * (n + 1) * 32
+        self._u_block = comms.uniforms(0)[0]  # (the current block; refilled per call when used)
 
     def _comms_inputs(self) -> None:
         """The link check and status round's inputs of this call: the live nodes and relays
@@ -364,8 +365,7 @@ class QuietCore:
         fio[FIO_NEXT_LINK] = lp.next_link_s
         fio[FIO_NEXT_STATUS] = lp.next_status_s
         fio[FIO_T_DEFER] = math.inf
-        lp.comms.uniforms(self._u_need)
-        self.io[IO_U] = lp.comms._u_next
+        self._u_block, self.io[IO_U] = lp.comms.uniforms(self._u_need)
 
     def call(self, entry: int, max_steps: int, msg_step: int, timed_step: int,
              t_step: np.ndarray, sim_t0: float, last_step: int = -1) -> int:
@@ -409,7 +409,7 @@ class QuietCore:
         held = (sim.y, forces.deflection_rad, forces.thrust_N, sim.surface_cmd,
                 sim.throttle_cmd, sim.integ, sim.crashed, sim.crash_time_s, sim.active,
                 lp.commands, lp.phase, lp.prev_pos, lp.prev_vel, lp.beliefs.state, lp.atr_best,
-                tg.packed()[0], tg._legs, b["time"], lp.comms._u, self.relays)
+                tg.packed()[0], tg._legs, b["time"], self._u_block, self.relays)
         if self._held is not None and all(map(operator.is_, held, self._held)):
             return self._args
         cmd = lp.commands
@@ -433,7 +433,7 @@ class QuietCore:
             b["time"], b["x_m"], b["y_m"], b["z_m"], b["roll_deg"], b["pitch_deg"],
             b["heading_deg"], b["airspeed_mps"], b["battery_frac"], b["phase"], b["sensor_on"],
             b["footprint_xy_m"], b["target_state"], b["target_atr"],
-            *self._comms[:4], self.relays, *self._comms[4:], lp.comms._u, self.m_src,
+            *self._comms[:4], self.relays, *self._comms[4:], self._u_block, self.m_src,
             self.m_dst, self.m_via, self.m_status, self.m_tact, self.m_round, self.r_t,
             self.r_y)
         return self._args

@@ -270,7 +270,7 @@ class Stepping:
             fio = core.fio
             self.next_link_s = float(fio[cq.FIO_NEXT_LINK])
             self.next_status_s = float(fio[cq.FIO_NEXT_STATUS])
-            self.comms._u_next = io[cq.IO_U]
+            self.comms.used_to(io[cq.IO_U])
             if io[cq.IO_ROUNDS]:
                 self._rounds_from_core(core.sent())
         self.log.commit(io[cq.IO_RECS])

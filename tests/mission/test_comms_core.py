@@ -291,23 +291,22 @@ def test_link_check_is_the_python_link_check(los):
 
 
 def test_uniform_blocks_continue_the_single_draws():
-    """Values used one at a time (_draw), from the block in place (as the core does, moving
-    _u_next on) and across refills, small and larger than a block, are the generator's
-    single draws in order."""
+    """Values used one at a time (_draw), from the block in place (as the core does, then
+    saying how far with used_to) and across refills, small and larger than a block, are the
+    generator's single draws in order."""
     c = Comms(spec(), KINDS, np.random.default_rng(4))
     got = [c._draw() for _ in range(DRAW_BLOCK - 50)]
-    u = c.uniforms(50)  # exactly 50 left: no refill
-    assert c.uniforms(50) is u and c._u_next == DRAW_BLOCK - 50
-    u = c.uniforms(51)  # short: the 50 unused move to the front of a new block
-    assert c._u_next == 0 and len(u) == 50 + DRAW_BLOCK
+    u, k = c.uniforms(50)  # exactly 50 left: no refill
+    assert c.uniforms(50)[0] is u and k == DRAW_BLOCK - 50
+    u, k = c.uniforms(51)  # short: the 50 unused move to the front of a new block
+    assert k == 0 and len(u) == 50 + DRAW_BLOCK
     got += u[:30].tolist()
-    c._u_next = 30
+    c.used_to(30)
     got += [c._draw() for _ in range(1500)]  # through the rest of the block and a refill
-    u = c.uniforms(3 * DRAW_BLOCK)  # more than a block at once
-    k = c._u_next
+    u, k = c.uniforms(3 * DRAW_BLOCK)  # more than a block at once
     assert len(u) - k >= 3 * DRAW_BLOCK
     got += u[k:k + 2500].tolist()
-    c._u_next = k + 2500
+    c.used_to(k + 2500)
     got += [c._draw() for _ in range(3000)]
     ref = np.random.default_rng(4)
     assert got == [ref.random() for _ in range(len(got))]
@@ -438,8 +437,8 @@ def test_status_round_is_the_python_round(los, planner_rows):
             set_nodes(x, npos, alive, relay_ids)
         kinds = np.full((N, N + 1), cc.KIND_NOOP, dtype=np.int64)
         kinds[:, list(planner_rows)] = cc.KIND_DEFER
-        u = a.uniforms(2 * N * (N + 1)).copy()
-        u_next = a._u_next
+        u, u_next = a.uniforms(2 * N * (N + 1))
+        u = u.copy()
         t = 10.0 + 1.1 * trial
         m0, round_k = 3, 2
         buf = Buffers(64)
@@ -458,7 +457,7 @@ def test_status_round_is_the_python_round(los, planner_rows):
                       == 0.0)
         assert np.all(buf.m_round[m0:m0 + nm] == round_k)
         assert used == sum(0 if m.status == NO_ROUTE else 1 if m.via is None else 2 for m in py)
-        a._u_next = u_next + used
+        a.used_to(u_next + used)
         assert a._draw() == b._draw()  # the same uniforms were used
         deferred = [m.t_active_s for m in py if m.status == DELIVERED
                     and NODES.index(m.dst) in planner_rows]
