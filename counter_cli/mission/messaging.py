@@ -253,9 +253,10 @@ class Messaging:
         return self._target_of(self.targets.ids[t.target]), t.kind
 
     def _status_kind(self, a: Agent, src: Agent, tgt: int, kind: str | None) -> int:
-        """How planner ``a`` would handle a status from ``src`` reporting task ``tgt, kind``:
-        deferred when it only refreshes the position and course ``a`` holds (see
-        :meth:`_message_kind`)."""
+        """How planner ``a`` would handle a status from ``src`` reporting task ``tgt, kind``
+        (``KIND_*``): deferred when it only refreshes the position and course ``a`` holds.
+        The one decision for a queued status (:meth:`_message_kind`) and for the compiled
+        round's table (:meth:`_status_kinds`)."""
         held = a.known.get(src.row)
         if held is None or (a.has("plan") and src.has("plan")):
             return KIND_NOW

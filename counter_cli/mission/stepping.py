@@ -17,6 +17,7 @@ from bisect import bisect_left
 
 import numpy as np
 
+from counter_cli.mission import comms_core as cc
 from counter_cli.mission import core as cq
 from counter_cli.mission.record import SteadyWindMemo
 from counter_cli.mission.runfiles import PHASES
@@ -31,7 +32,9 @@ _CORE_ENTRY = {S_DYN: cq.ENTRY_DYN, S_SENSE: cq.ENTRY_SENSE, S_GUIDE: cq.ENTRY_G
 _RET_STAGE = {cq.RET_HAZ: S_HAZ, cq.RET_MSG: S_MSG, cq.RET_SENSE: S_SENSE_APPLY,
               cq.RET_TIMED: S_BEHAV, cq.RET_BEHAV: S_BEHAV}
 _CORE_HORIZON = cq.ROUNDS_CAP  # most steps one core call looks ahead
-_MSG_NOW, _MSG_DEFER, _MSG_NOOP = range(3)  # how a queued message is handled
+# how a queued message is handled: the compiled status round's codes, so one decision
+# (Messaging._status_kind) serves both
+_MSG_NOW, _MSG_DEFER, _MSG_NOOP = cc.KIND_NOW, cc.KIND_DEFER, cc.KIND_NOOP
 
 
 class Stepping:
@@ -46,7 +49,7 @@ class Stepping:
         the same bits (see :meth:`_steps`)."""
         # The loop makes no reference cycles (its records are trees: tested), so the cyclic
         # collector would only walk the growing message log over and over (about 5% of the
-        # demo's run): off for the run, as it was afterwards.
+        # demo's run): off for the run, and back as it was afterwards.
         collecting = gc.isenabled()
         gc.disable()
         try:
@@ -237,12 +240,9 @@ class Stepping:
         src = self._agent(msg.src)
         if a is None or src is None:
             return _MSG_NOOP
-        held = a.known.get(src.row)
-        if held is None or (a.has("plan") and src.has("plan")):
-            return _MSG_NOW
         p = msg.payload
         tgt = -1 if p["task"] is None else self._target_of(p["task"])
-        return _MSG_DEFER if held[2] == tgt and held[3] == p.get("kind") else _MSG_NOW
+        return self._status_kind(a, src, tgt, p.get("kind"))
 
     def _timed_due(self) -> bool:
         """Whether this step's behaviours or planning have time-driven work (a status, a plan
