@@ -7,10 +7,13 @@ each); it measures where the mission stands, it asserts nothing.
 For each development city (../shared/reference/cities; a district of about 1 km2 cut with
 --bbox where the extract is larger) it imports the city, groups its roads, places 8 random
 on-road targets (seed k) and flies assets/missions/counter.toml (seed k) for 600 s, for
-k = 1..N. Salt Lake City's layer has no streets, so no on-road target can be placed there;
-it is imported and reported without a mission. Writes out/bench/real_cities.json: per city
-the import counts, the tallest roof and each seed's result (identified, looks, failed look
-plans, MAVs lost, the median and highest look-pass altitude).
+k = 1..N, as pipelines/real_city.toml does: with the MAVs' visibility rule set to
+``--visibility`` (default ``line-of-sight``, the pipeline's; ``both`` is the bundled camera's
+same-road rule with line of sight, results under NAME@both). Salt Lake City's layer has no
+streets, so no on-road target can be placed there: its 8 targets are placed on open ground
+(placement mode ``area``). Writes out/bench/real_cities.json: per city the import counts, the
+tallest roof and each seed's result (identified, looks, failed look plans, MAVs lost, the
+median and highest look-pass altitude).
 ``--low-mav`` flies the what-if in which the MAVs' ``avoid_buildings`` is off (they fly at
 their 70 m without looking at the roofs). ``--demo`` instead flies the bundled demo world
 (pipelines/demo.toml: city, roads, CFD wind, its 12 targets) with mission seeds 1..N, the
@@ -56,11 +59,16 @@ def main() -> None:
     ap.add_argument("--low-mav", action="store_true",
                     help="what-if: counter.toml with the MAVs' avoid_buildings = false (they "
                          "stay at 70 m whatever the roofs); NAME@counter_low_mav")
+    ap.add_argument("--visibility", default="line-of-sight",
+                    choices=["footprint", "road-rule", "line-of-sight", "both"],
+                    help="the MAVs' visibility rule (the mission's vehicle.mav.visibility)")
     ap.add_argument("--demo", action="store_true",
                     help="fly the bundled demo world with mission seeds 1..N instead")
     args = ap.parse_args()
+    overrides = {"vehicle.mav.visibility": args.visibility}
+    vis_tag = "" if args.visibility == "line-of-sight" else f"@{args.visibility}"
     if args.demo:
-        measure_demo(args.seeds)
+        measure_demo(args.seeds, None if args.visibility == "both" else overrides)
         return
     mission = args.mission.resolve()
     if args.low_mav:
@@ -68,7 +76,7 @@ def main() -> None:
         assert text.count("avoid_buildings = true") == 1  # the MAV's line
         mission = Path(tempfile.mkdtemp()) / "counter_low_mav.toml"
         mission.write_text(text.replace("avoid_buildings = true", "avoid_buildings = false"))
-    tag = "" if mission == MISSION else f"@{mission.stem}"
+    tag = ("" if mission == MISSION else f"@{mission.stem}") + vis_tag
 
     from counter_cli.city.glb import read_city_glb
     from counter_cli.city.stage import import_city
@@ -91,20 +99,25 @@ def main() -> None:
             entry = {"source": str(source.relative_to(ROOT.parent)) if source.is_relative_to(
                 ROOT.parent) else str(source), "options": {k: str(v) for k, v in opts.items()},
                 "counts": summary["counts"], "max_roof_m": roof, "runs": []}
+            mode = "roads"
             if summary["counts"]["ground"]["road"] == 0:
-                entry["note"] = "no road pieces: on-road targets cannot be placed"
-                results[name + tag] = entry
+                entry["note"] = ("no road pieces: on-road targets cannot be placed; targets on "
+                                 "open ground (placement mode area)")
+                mode = "area"
                 print(f"{name}: {entry['note']}")
-                continue
+                if args.visibility in ("road-rule", "both"):
+                    entry["note"] += f"; not flown: visibility {args.visibility} needs roads"
+                    results[name + tag] = entry
+                    continue
             group_roads(city=t / "city.glb", output=t / "roads.geojson")
             for seed in range(1, args.seeds + 1):
                 place_targets(city=t / "city.glb", roads=t / "roads.geojson",
                               output=t / "targets.geojson", seed=seed,
-                              placements=[{"mode": "roads", "count": 8, "type": "random"}])
+                              placements=[{"mode": mode, "count": 8, "type": "random"}])
                 t0 = time.perf_counter()
                 s = run_mission(mission=mission, city=t / "city.glb", roads=t / "roads.geojson",
                                 targets=t / "targets.geojson", output=t / f"run{seed}",
-                                seed=seed, recording=False)
+                                seed=seed, recording=False, overrides=overrides)
                 wall = time.perf_counter() - t0
                 run = {"seed": seed, "wall_s": round(wall, 1),
                        **run_record(s, t / f"run{seed}"),
@@ -148,8 +161,9 @@ def totals(runs: list[dict]) -> dict:
                                                       "vehicles_lost")}}
 
 
-def measure_demo(seeds: int) -> None:
-    """The bundled demo world (its pipeline's stages up to the mission), mission seeds 1..N."""
+def measure_demo(seeds: int, overrides: dict | None) -> None:
+    """The bundled demo world (its pipeline's stages up to the mission), mission seeds 1..N,
+    with the bundled camera's rule (``overrides`` None: "demo") or another ("demo@RULE")."""
     from counter_cli.mission.stage import run_mission
     from counter_cli.pipeline import run_pipeline
 
@@ -163,14 +177,17 @@ def measure_demo(seeds: int) -> None:
         for seed in range(1, seeds + 1):
             s = run_mission(mission=MISSION, city=t / "city.glb", roads=t / "roads.geojson",
                             wind=t / "wind.nc", targets=t / "targets.geojson",
-                            output=t / f"run{seed}", seed=seed, recording=False)
+                            output=t / f"run{seed}", seed=seed, recording=False,
+                            overrides=overrides)
             entry["runs"].append({"seed": seed, **run_record(s, t / f"run{seed}")})
             print(f"demo seed {seed}: {s['identified']}/{s['targets']} identified", flush=True)
         entry.update(totals(entry["runs"]))
-        results["demo"] = entry
+        name = "demo" if overrides is None else \
+            f"demo@{overrides['vehicle.mav.visibility']}"
+        results[name] = entry
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n")
-    print(f"demo: mean {entry['mean_fraction']:.3f}")
+    print(f"{name}: mean {entry['mean_fraction']:.3f}")
 
 
 if __name__ == "__main__":

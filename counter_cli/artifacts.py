@@ -199,6 +199,15 @@ def load_json(path: str | os.PathLike[str]) -> Any:
         raise InputError(f"not valid JSON: {exc.msg} at line {exc.lineno}", p) from exc
 
 
+def toml_or_text(text: str) -> Any:
+    """A command-line value (``--set name=VALUE``): read as a TOML value (``6``, ``true``,
+    ``[1, 2]``, ``"text"``), or else the text itself (``line-of-sight``)."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
 def load_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a TOML file; a missing, empty, non-UTF-8 or malformed file is an
     :class:`InputError`."""

@@ -41,7 +41,6 @@ import json
 import os
 import re
 import time
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
@@ -49,7 +48,13 @@ from typing import Any
 
 import counter_cli
 from counter_cli import outputs as output_paths
-from counter_cli.artifacts import load_json, load_toml, sha256_path, write_json_atomic
+from counter_cli.artifacts import (
+    load_json,
+    load_toml,
+    sha256_path,
+    toml_or_text,
+    write_json_atomic,
+)
 from counter_cli.errors import CounterError, InputError, ParameterError, PipelineError
 from counter_cli.stages import COMMANDS, StageCommand
 
@@ -120,10 +125,7 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
         name = name.strip()
         if not eq or not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name):
             raise ParameterError(f"--set: '{item}' is not name=value")
-        try:
-            out[name] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[name] = text
+        out[name] = toml_or_text(text)
     return out
 
 

@@ -101,6 +101,9 @@ def test_real_city_pipeline_loads_and_takes_a_gis_source(cli, tmp_path):
     assert p.order == ("city", "roads", "targets", "mission", "render")
     assert p.stages["targets"].params["placements"] == [
         {"mode": "roads", "count": 8, "type": "random"}]
+    # the MAVs see through the real buildings' line of sight, not the paper's road rule
+    assert p.stages["mission"].params["overrides"] == {
+        "vehicle.mav.visibility": "line-of-sight"}
     slc = require_reference(REFERENCE / "cities/salt_lake_city_downtown_shp/slc_cut.shp")
     out = tmp_path / "slc"
     r = cli("run", ROOT / "pipelines" / "real_city.toml", "--out", out, "--only", "city",
@@ -109,3 +112,24 @@ def test_real_city_pipeline_loads_and_takes_a_gis_source(cli, tmp_path):
     assert r.returncode == 0, r.stderr
     params = read_city_header(out / "city.glb")["params"]
     assert params["crs"] == "EPSG:26912" and params["counts"]["buildings"] == 165
+
+
+@pytest.mark.slow
+def test_the_demo_team_identifies_most_targets_on_a_real_city(cli, tmp_path):
+    """Issue #19's bar on the bundled Ostankino district (the pipeline's default source):
+    at least 60 % of 8 random on-road targets identified in 600 s over three seeds, with the
+    pipeline's line of sight; the same targets under the paper's same-road rule as well
+    (visibility "both") fare worse, which is why the pipeline sets it."""
+    fractions: dict[str, list[float]] = {"line-of-sight": [], "both": []}
+    for seed in (1, 2, 3):
+        for vis in fractions:
+            out = tmp_path / f"{vis}-{seed}"
+            r = cli("run", ROOT / "pipelines" / "real_city.toml", "--out", out,
+                    "--set", f"targets_seed={seed}", "--set", f"seed={seed}",
+                    "--set", f"visibility={vis}")
+            assert r.returncode == 0, r.stderr
+            s = json.loads((out / "run/summary.json").read_text())
+            assert s["targets"] == 8
+            fractions[vis].append(s["fraction_identified"])
+    assert sum(fractions["line-of-sight"]) / 3 >= 0.6, fractions
+    assert sum(fractions["both"]) < sum(fractions["line-of-sight"]), fractions

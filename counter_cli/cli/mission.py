@@ -64,13 +64,22 @@ def run(
         help="Without --wind, fly in still air rather than in the mission's \\[wind] profile "
              "and its turbulence (how a study's cells with ambient_wind = false fly, so such "
              "a run replays)."),
+    set_values: list[str] | None = typer.Option(
+        None, "--set", metavar="PATH=VALUE",
+        help="Set a mission key over the file's, by the dotted path a study's factors use "
+             "(repeatable; recorded in the run): --set vehicle.mav.visibility=line-of-sight "
+             "(true line of sight in place of the paper's same-road rule), --set "
+             "planning.max_looks=6, --set wind.speed_m_s=0. Values are TOML (6, true, [1, 2]) "
+             "or else plain text."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
+    from counter_cli.mission.mission_file import parse_overrides
     from counter_cli.mission.stage import describe_wind, run_mission
 
     summary = run_mission(mission=mission, city=city, roads=roads, wind=wind, targets=targets,
                           output=output, seed=seed, duration_s=duration_s,
-                          recording=not no_recording, still_air=still_air)
+                          recording=not no_recording, still_air=still_air,
+                          overrides=set_values)
     if as_json:
         common.print_json(summary)
         return
@@ -87,7 +96,8 @@ def run(
     msg = summary["messages"]
     common.info(f"vehicles used {summary['mavs_used']}, lost {summary['vehicles_lost']}; "
                 f"messages sent {msg['sent']}, lost {msg['lost']}, no route {msg['no_route']}; "
-                f"{escape(describe_wind(mission, wind, still_air))} -> {output}")
+                f"{escape(describe_wind(mission, wind, still_air, parse_overrides(set_values)))} "
+                f"-> {output}")
     flown = [(vid, e) for vid, e in summary["envelope"].items()
              if e["min_airspeed_over_stall"] is not None]
     if flown:

@@ -39,6 +39,9 @@ A mission is TOML (format ``counter.mission``, ``schema_version = 1`` first)::
     speed_m_s = 25.0, alt_m = 300.0, turn_radius_m = 150.0
     stows = "mav", stowed_count = 4         a carrier: MAVs stowed per vehicle
     carried = true                          (on the MAV type) starts stowed aboard a carrier
+    visibility = "line-of-sight"            optional: this type's sensor visibility rule in
+                                            place of the sensor file's ("footprint",
+                                            "road-rule", "line-of-sight" or "both")
 
 Roles: ``search`` (flies the search pattern, detects and designates with its sensor), ``carry``
 (stows vehicles), ``relay`` (forwards messages), ``plan`` (solves the team's assignment),
@@ -56,9 +59,10 @@ from typing import Any
 
 import numpy as np
 
-from counter_cli.artifacts import load_toml
+from counter_cli.artifacts import load_toml, toml_or_text
 from counter_cli.errors import InputError, ParameterError
 from counter_cli.mission.tasks import MACHINES
+from counter_cli.sensors.model import VISIBILITY
 from counter_cli.wind.dryden import TurbulenceSpec, turbulence_spec
 from counter_cli.wind.field import DEFAULT_BLEND_M
 from counter_cli.wind.profile import KINDS as PROFILE_KINDS
@@ -97,6 +101,7 @@ class VehicleSpec:
     look_out_m: float = 60.0
     avoid_buildings: bool = True
     building_clearance_m: float = 15.0
+    visibility: str | None = None  # None: the sensor file's rule
 
     @property
     def label(self) -> str:
@@ -302,7 +307,7 @@ class _Check:
 
 _VEHICLE_KEYS = {"type", "airframe", "sensor", "count", "roles", "endurance_s", "speed_m_s",
                  "alt_m", "turn_radius_m", "stows", "stowed_count", "carried", "look_in_m",
-                 "look_out_m", "avoid_buildings", "building_clearance_m"}
+                 "look_out_m", "avoid_buildings", "building_clearance_m", "visibility"}
 
 
 def _vehicle(c: _Check, raw: Any, k: int) -> VehicleSpec:
@@ -321,6 +326,10 @@ def _vehicle(c: _Check, raw: Any, k: int) -> VehicleSpec:
     stows = d.get("stows")
     if stows is not None and not isinstance(stows, str):
         raise c.fail(f"{where}: stows must name a vehicle type")
+    visibility = d.get("visibility")
+    if visibility is not None and visibility not in VISIBILITY:
+        raise c.fail(f"{where}: visibility must be one of {', '.join(VISIBILITY)}, found "
+                     f"{visibility!r}")
     spec = VehicleSpec(
         type=vtype,
         airframe=c.file(d, "airframe", where),
@@ -338,6 +347,7 @@ def _vehicle(c: _Check, raw: Any, k: int) -> VehicleSpec:
         look_out_m=c.num(d, "look_out_m", where, 60.0, lo=0.0),
         avoid_buildings=c.boolean(d, "avoid_buildings", where, True),
         building_clearance_m=c.num(d, "building_clearance_m", where, 15.0, lo=0.0),
+        visibility=visibility,
     )
     if spec.stows is not None and "carry" not in spec.roles:
         raise c.fail(f"{where}: stows {spec.stows!r} but lacks the 'carry' role")
@@ -594,6 +604,44 @@ def _wind(c: _Check, raw: Any) -> AmbientWind:
     return AmbientWind(profile, blend, turbulence)
 
 
-def load_mission(path: str | os.PathLike[str]) -> Mission:
-    """Read and validate a mission file (:class:`InputError` naming it on any problem)."""
-    return parse_mission(load_toml(path), path)
+def load_mission(path: str | os.PathLike[str],
+                 overrides: dict[str, Any] | None = None) -> Mission:
+    """Read and validate a mission file (:class:`InputError` naming it on any problem).
+
+    ``overrides``: ``{dotted path: value}`` set in the document before it is checked
+    (``mission run --set``; :mod:`counter_cli.mission.paths`): a path that leads nowhere is a
+    :class:`ParameterError` naming ``--set``, a value the mission refuses an
+    :class:`InputError` naming the file, as if the file said it."""
+    doc = load_toml(path)
+    if overrides:
+        from counter_cli.mission import paths as P
+
+        try:
+            doc = P.set_paths(doc, overrides)
+        except P.PathError as exc:
+            raise ParameterError(f"--set: {exc}") from exc
+    return parse_mission(doc, path)
+
+
+def parse_overrides(items: dict[str, Any] | list[str] | tuple[str, ...] | None
+                    ) -> dict[str, Any]:
+    """``["vehicle.mav.visibility=line-of-sight", "planning.max_looks=6"]`` ->
+    ``{path: value}``: each value is read as a TOML value (``6``, ``true``, ``[1, 2]``,
+    ``"text"``), or else taken as a bare string (``line-of-sight``). A table (a pipeline's
+    ``overrides``) is taken as it is once its paths are checked. Malformed items are a
+    :class:`ParameterError` naming ``--set``."""
+    out: dict[str, Any] = {}
+    if isinstance(items, dict):
+        for path, value in items.items():
+            if not isinstance(path, str) or any(not p for p in path.split(".")):
+                raise ParameterError(f"--set: {path!r} is not a dotted mission path")
+            out[path] = value
+        return out
+    for item in items or ():
+        path, eq, text = str(item).partition("=")
+        path, text = path.strip(), text.strip()
+        if not eq or not path or not text or any(not p for p in path.split(".")):
+            raise ParameterError(f"--set: expected PATH=VALUE (e.g. "
+                                 f"vehicle.mav.visibility=line-of-sight), got {item!r}")
+        out[path] = toml_or_text(text)
+    return out

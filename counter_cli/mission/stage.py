@@ -12,7 +12,7 @@ from counter_cli.artifacts import make_header
 from counter_cli.errors import InputError, ParameterError
 from counter_cli.mission import runfiles as rf
 from counter_cli.mission.loop import CONSUMERS, MissionLoop
-from counter_cli.mission.mission_file import load_mission
+from counter_cli.mission.mission_file import load_mission, parse_overrides
 from counter_cli.outputs import writes
 
 
@@ -95,11 +95,13 @@ def wind_field(plan, grid, ambient_wind: bool = False):
     return GridWind(grid, background=plan.wind.profile, blend_m=plan.wind.blend_m)
 
 
-def describe_wind(mission: Path, wind: Path | None, still_air: bool = False) -> str:
-    """One line on the wind a run of ``mission`` flies in (``mission run`` prints it)."""
+def describe_wind(mission: Path, wind: Path | None, still_air: bool = False,
+                  overrides: dict[str, Any] | None = None) -> str:
+    """One line on the wind a run of ``mission`` (with ``overrides``, ``--set``) flies in
+    (``mission run`` prints it)."""
     if still_air:
         return "wind: still air (--still-air), no --wind grid"
-    plan_wind = load_mission(mission).wind
+    plan_wind = load_mission(mission, overrides).wind
     p = plan_wind.profile
     turb = plan_wind.turbulence
     gusts = ("" if turb is None else
@@ -117,11 +119,20 @@ def describe_wind(mission: Path, wind: Path | None, still_air: bool = False) -> 
 
 def read_team_files(plan) -> dict:
     """Vehicle type -> ``(Vehicle, Sensor)``: the airframe and sensor files ``plan`` names,
-    read in the order of its vehicle entries."""
+    read in the order of its vehicle entries; a vehicle entry's ``visibility`` replaces its
+    sensor file's rule."""
+    from dataclasses import replace
+
     from counter_cli.sensors.model import load_sensor
     from counter_cli.vehicles.vehicle_file import load_vehicle
 
-    return {v.type: (load_vehicle(v.airframe), load_sensor(v.sensor)) for v in plan.vehicles}
+    team = {}
+    for v in plan.vehicles:
+        sensor = load_sensor(v.sensor)
+        if v.visibility is not None:
+            sensor = replace(sensor, visibility=v.visibility)
+        team[v.type] = (load_vehicle(v.airframe), sensor)
+    return team
 
 
 def build_loop(plan, world: MissionWorld, tset, wind_fn, seed: int,
@@ -152,15 +163,17 @@ def check_run_params(seed: int, duration_s: float | None) -> None:
 
 
 def prepare(mission: Path, city: Path, roads: Path, wind: Path | None, targets: Path,
-            seed: int, duration_s: float | None, ambient_wind: bool = False) -> MissionLoop:
+            seed: int, duration_s: float | None, ambient_wind: bool = False,
+            overrides: dict[str, Any] | None = None) -> MissionLoop:
     """Read and check every input and build the loop (nothing is written).
 
     ``wind`` is the CFD grid, with the mission's [wind] profile around it; without one the
     run is in still air, or with ``ambient_wind`` in the profile alone (what ``run_mission``
-    asks for unless told ``still_air``).
+    asks for unless told ``still_air``). ``overrides``: mission paths set over the file's
+    values (``--set``, :func:`~counter_cli.mission.mission_file.load_mission`).
     """
     check_run_params(seed, duration_s)
-    plan = load_mission(mission)
+    plan = load_mission(mission, overrides)
     world = read_world(city, roads)
     tset = read_mission_targets(targets, world)
     grid = None
@@ -203,7 +216,8 @@ def write_run(loop: MissionLoop, output: Path, inputs: dict[str, Path], params: 
 @writes(folders=("output",))
 def run_mission(*, mission: Path, city: Path, roads: Path, wind: Path | None = None,
                 targets: Path, output: Path, seed: int = 0, duration_s: float | None = None,
-                recording: bool = True, still_air: bool = False) -> dict[str, Any]:
+                recording: bool = True, still_air: bool = False,
+                overrides: dict[str, Any] | list[str] | None = None) -> dict[str, Any]:
     """Fly a mission and write its run folder ``output`` (see counter_cli.mission.runfiles).
 
     Args:
@@ -218,6 +232,10 @@ def run_mission(*, mission: Path, city: Path, roads: Path, wind: Path | None = N
         recording: also write recording.rrd when the render package provides it.
         still_air: without ``wind``, fly in still air rather than in the mission's
             ``[wind]`` profile (``--still-air``; recorded in the run's params).
+        overrides: mission keys set over the file's, by the dotted paths of a study's factors:
+            ``{"vehicle.mav.visibility": "line-of-sight"}`` (a pipeline's table), or
+            ``PATH=VALUE`` items (``--set``); recorded in the run's params as ``set``, so the
+            run replays.
 
     Returns:
         A JSON-ready summary (the run's summary.json plus ``output``).
@@ -228,8 +246,9 @@ def run_mission(*, mission: Path, city: Path, roads: Path, wind: Path | None = N
     if still_air and wind is not None:
         raise ParameterError("--still-air: a run with a --wind grid is not in still air "
                              "(drop one of them)")
+    values = parse_overrides(overrides)
     loop = prepare(mission, city, roads, wind, targets, seed, duration_s,
-                   ambient_wind=not still_air)
+                   ambient_wind=not still_air, overrides=values)
     loop.run()
     inputs: dict[str, str | os.PathLike[str]] = {"mission": mission, "city": city,
                                                  "roads": roads, "targets": targets}
@@ -240,5 +259,7 @@ def run_mission(*, mission: Path, city: Path, roads: Path, wind: Path | None = N
     params = {"seed": seed, "duration_s": loop.duration_s, "rng_consumers": list(CONSUMERS)}
     if still_air:  # (only then: the other runs' params are unchanged)
         params["still_air"] = True
+    if values:  # (likewise)
+        params["set"] = values
     summary = write_run(loop, output, inputs, params, recording)
     return {"output": str(output), **summary}

@@ -31,9 +31,9 @@ from counter_cli.artifacts import (
     write_json_atomic,
 )
 from counter_cli.errors import CounterError, InputError
+from counter_cli.mission import paths as P
 from counter_cli.study import design as D
 from counter_cli.study import metrics as M
-from counter_cli.study import paths as P
 from counter_cli.study import records as R
 from counter_cli.study import tables as T
 from counter_cli.study.studyfile import WORLD_ROLES, Study, load_study

@@ -36,7 +36,7 @@
     seed = "run"                       # the run's seed, or a number (a factor: targets.seed)
     placements = [{ mode = "roads", count = 4, type = "random" }]
 
-A factor path is a mission path (:mod:`counter_cli.study.paths`), ``world.wind`` /
+A factor path is a mission path (:mod:`counter_cli.mission.paths`), ``world.wind`` /
 ``world.targets`` / ``world.mission`` (levels are files), or ``targets.<key>`` (into the
 ``[targets]`` table: ``targets.seed``, ``targets.placements.1.count``). Every problem is an
 :class:`~counter_cli.errors.InputError` naming the study file.
@@ -52,7 +52,7 @@ from typing import Any
 
 from counter_cli.artifacts import load_toml
 from counter_cli.errors import InputError
-from counter_cli.study import paths as P
+from counter_cli.mission import paths as P
 
 FORMAT = "counter.study"
 SCHEMA_VERSION = 1
