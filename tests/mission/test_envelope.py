@@ -1,6 +1,7 @@
-"""The SUAV's flight envelope (issue 18, item 6): it starts trimmed to its airspeed in the
-wind, not to a ground speed; it holds its commanded airspeed and its bank limit; the run
-summary reports each vehicle's minimum airspeed over stall and its largest bank."""
+"""The flight envelope (issue 18, item 6): the SUAV starts trimmed to its airspeed in the
+wind, not to a ground speed; the SUAV and the MAV hold their commanded airspeed and their bank
+limits; the run summary reports each vehicle's minimum airspeed over stall and its largest
+bank."""
 
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ from tests.mission.test_compiled_step import TARGETS
 from tests.mission_world import ROOT, build_world
 
 SUAV = ROOT / "assets/vehicles/suav.toml"
+MAV = ROOT / "assets/vehicles/mav.toml"
 COUNTER = ROOT / "assets/missions/counter.toml"
 WIND = ROOT / "assets/wind/wind.nc"
 
@@ -65,6 +67,29 @@ def test_suav_holds_its_airspeed_and_bank_limit_in_a_hard_turn(wind):
     assert max(np.abs(roll)) <= 35.0
     assert max(np.abs(roll)) > 30.0  # (the turn did bank hard)
     assert np.all(np.abs(np.array(speed) - 25.0) < 0.5)
+
+
+@pytest.mark.parametrize("wind", [(0.0, 0.0, 0.0), (8.0, 0.0, 0.0)])
+def test_mav_holds_its_bank_limit_through_course_reversals(wind):
+    """Three 180 deg course reversals at 17 m/s, the course loop saturated: the flying wing's
+    bank stays inside its 40 deg limit (its proportional roll loop holds about 1.5 deg past
+    the command in a steady turn: 41.5 deg, and 42.6 deg in the demo, before the command was
+    kept 2.5 deg inside the limit), and the turns do bank hard."""
+    veh = load_vehicle(MAV)
+    tr = trim_level(veh, 17.0, 70.0)
+    y0 = state_for(tr.airspeed_m_s, 70.0, tr.alpha_rad, tr.beta_rad, tr.roll_rad, yaw=0.0,
+                   pos_enu=np.array([0.0, 0.0, 70.0]))
+    w = np.array(wind)
+    y0[3:6] += w
+    sim = Simulation(Fleet.of(veh, 1), y0[None], [tr],
+                     wind_fn=lambda t, p: np.broadcast_to(w, (len(p), 3)).copy())
+    roll = []
+    for k in range(600):
+        course = math.radians((170.0, -10.0, 170.0)[k // 200])
+        sim.advance(Commands.hold(1, 70.0, course, 17.0), 10)
+        roll.append(math.degrees(flight_vars(sim.y, sim.air()).roll[0]))
+    assert max(np.abs(roll)) <= 40.0
+    assert max(np.abs(roll)) > 37.0
 
 
 @pytest.fixture(scope="module")
@@ -109,10 +134,11 @@ def test_the_suav_starts_at_its_airspeed_in_the_wind(demo):
 @pytest.mark.slow
 def test_the_envelope_over_the_demo_and_20_seeds(demo):
     """The demo (seed 1, 200 s) and seeds 2-21 over the SUAV's start in its tailwind and its
-    first two turns (52 s): every vehicle flies at >= 1.2 x its stall speed, the SUAV within
-    its bank limit (before: 16.6 m/s = 1.05 x stall at the start, 41.6 deg banks)."""
+    first two turns (52 s): every vehicle flies at >= 1.2 x its stall speed and within its
+    bank limit (before: the SUAV at 16.6 m/s = 1.05 x stall at the start and 41.6 deg banks;
+    the MAVs at 42.6 deg against their 40)."""
     trims: dict = {}
-    worst_margin, worst_bank = math.inf, 0.0
+    worst_margin, worst_bank, worst_mav = math.inf, 0.0, 0.0
     for seed, seconds in [(1, 200.0)] + [(s, 52.0) for s in range(2, 22)]:
         loop = _fly(demo, seed, seconds, trims)
         loop.run()
@@ -122,8 +148,13 @@ def test_the_envelope_over_the_demo_and_20_seeds(demo):
             if e["min_airspeed_over_stall"] is not None:
                 assert e["min_airspeed_over_stall"] >= 1.2, (seed, vid, e)
                 worst_margin = min(worst_margin, e["min_airspeed_over_stall"])
+        for vid, e in env.items():  # (every vehicle that flew: the MAVs too)
+            if e["max_bank_deg"] is not None:
+                assert e["max_bank_deg"] <= e["bank_limit_deg"], (seed, vid, e)
+                if vid.startswith("MAV"):
+                    worst_mav = max(worst_mav, e["max_bank_deg"])
         s = env["SUAV-1"]
-        assert s["max_bank_deg"] <= s["bank_limit_deg"], (seed, s)
         assert s["max_bank_deg"] > 30.0  # (it did turn)
         worst_bank = max(worst_bank, s["max_bank_deg"])
-    print(f"worst airspeed/stall {worst_margin:.3f}, worst SUAV bank {worst_bank:.2f} deg")
+    print(f"worst airspeed/stall {worst_margin:.3f}, worst SUAV bank {worst_bank:.2f} deg, "
+          f"worst MAV bank {worst_mav:.2f} deg")

@@ -3,7 +3,8 @@
 Per vehicle (gains from the vehicle file's ``[control]``, kind ``pid_cascade``; angles in
 radians, so e.g. ``roll_kp`` is radians of aileron per radian of roll error)::
 
-    lateral:       φ_c = clip(φ_ff + kp_χ e_χ + ki_χ ∫e_χ, ±bank_limit)   course -> roll
+    lateral:       φ_c = clip(φ_ff + kp_χ e_χ + ki_χ ∫e_χ,                  course -> roll
+                          ±(bank_limit - BANK_MARGIN))
                    δa  = s_a clip(kp_φ (φ_c - φ) + ki_φ ∫ - kd_φ p)        roll -> aileron
                    δr  = -s_r kr r                                         yaw damper
     longitudinal:  θ_c = θ_trim + clip(kp_h e_h + ki_h ∫e_h, ±pitch_limit)  altitude -> pitch
@@ -54,6 +55,14 @@ def _control_signs(fleet: Fleet, rows: np.ndarray, trims: list[TrimResult]) -> n
     return np.where(s == 0, 1.0, s)
 
 
+# The commanded bank stays this far inside the bank limit. The roll loop is proportional-
+# derivative (the bundled MAV's roll_ki is 0: an integrator winds up in each roll reversal and
+# overshoots further, 43-45 deg at ki 0.1-0.3), and in a steady turn the flying wing holds
+# about 1.5 deg more than its command (41.5 deg on a 40 deg command in course reversals, in
+# still air and in 8 m/s of wind; the demo's MAVs reached 42.6 deg). The entries into turns
+# add about 1 deg more (40.2 deg in the demo with a 2.5 deg margin); with 3.5 deg the demo and
+# 20 seeds stay inside the limit (tests/mission/test_envelope.py).
+BANK_MARGIN_RAD = math.radians(3.5)
 _G = {k: i for i, k in enumerate(GAINS["pid_cascade"])}
 (G_ROLL_KP, G_ROLL_KI, G_ROLL_KD, G_BANK, G_COURSE_KP, G_COURSE_KI, G_PITCH_KP, G_PITCH_KD,
  G_PITCH_LIM, G_ALT_KP, G_ALT_KI, G_SPEED_KP, G_SPEED_KI, G_YAW_KR) = (
@@ -71,7 +80,7 @@ def mav_law(y, air, alt_c, course_c, speed_c, rate_ff, g, c, lo, hi, integ, dt, 
     roll, pitch, course, vg = roll_pitch_course_scalar(y)
     p, q, r = y[10], y[11], y[12]
     # Course -> roll, with the coordinated-turn bank of the feed-forward course rate.
-    bank = g[G_BANK]
+    bank = g[G_BANK] - BANK_MARGIN_RAD
     phi_ff = vg * rate_ff / G0_M_S2
     if phi_ff != 0.0:  # (atan(±0) is ±0: a straight leg needs no call)
         phi_ff = math.atan(phi_ff)
