@@ -1089,7 +1089,6 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         if a.looks.get(j):
             self._report_looks(a, j)  # one more try before giving the target back
         a.task = None
-        a.route = None
         self._free(a)
         for p in self.agents:
             if p.has("plan"):
@@ -1097,10 +1096,15 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
                 p.failed.add((a.row, j))
 
     def _free(self, a: Agent) -> None:
+        """``a`` has no task: a searcher goes back to its pattern; a vehicle whose look passes
+        follow the roofs keeps flying the pass it was on, to the route's end (the run-out,
+        the climb out and an orbit planned clear of the buildings: an orbit where it is,
+        below the roofs of a street canyon, flew MAVs into the towers of San Francisco);
+        any other orbits where it is."""
         if a.search_route is not None:
             a.route = Route(a.search_route.copy(), cyclic=True)
             a.route.leg = 1
-        else:
+        elif not (a.route is not None and a.spec.avoid_buildings and self._local_looks(a)):
             a.route = None  # orbit where it is
 
     def _behaviours(self) -> None:
