@@ -57,8 +57,51 @@ def build_placements(
     rho: float,
     heading: str | None,
     heading_sigma_deg: float | None,
+    appear_s: float | None = None,
+    appear_every_s: float | None = None,
+    threat: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Turn the command-line options into placement requests (explicit, road, then random)."""
+    """Turn the command-line options into placement requests (explicit, road, then random);
+    ``appear_s`` and ``threat`` (``R,P``: lethal radius m, kill probability per s) apply to
+    every request, ``appear_every_s`` to the random one."""
+    out = _place_requests(at=at, heading_deg=heading_deg, type_=type_, road=road,
+                          along_m=along_m, against=against, random=random, count=count,
+                          box=box, mean=mean, sigma=sigma, rho=rho, heading=heading,
+                          heading_sigma_deg=heading_sigma_deg)
+    if appear_every_s is not None and random is None:
+        raise ParameterError("--appear-every-s needs --random")
+    extra: dict[str, Any] = {}
+    if appear_s is not None:
+        extra["appear_s"] = appear_s
+    if threat is not None:
+        radius, kill = _floats("--threat", threat, 2, "R,P: lethal radius m, kill probability "
+                               "per s")
+        extra.update(lethal_radius_m=radius, kill_probability_per_s=kill)
+    for req in out:
+        req.update(extra)
+        if appear_every_s is not None and req["mode"] == random:
+            req["appear_every_s"] = appear_every_s
+    return out
+
+
+def _place_requests(
+    *,
+    at: list[str],
+    heading_deg: list[float],
+    type_: list[str],
+    road: list[str],
+    along_m: list[float],
+    against: bool,
+    random: str | None,
+    count: int,
+    box: str | None,
+    mean: str | None,
+    sigma: str | None,
+    rho: float,
+    heading: str | None,
+    heading_sigma_deg: float | None,
+) -> list[dict[str, Any]]:
+    """:func:`build_placements` without the appearance and threat options."""
     out: list[dict[str, Any]] = []
     single_type = type_[0] if len(type_) == 1 else None
     if at:
@@ -179,6 +222,17 @@ def place(
     types: Path | None = typer.Option(None, "--types", metavar="FILE",
                                       help="Target types file (default: MultiUAV2's five)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed for the random placements."),
+    appear_s: float | None = typer.Option(
+        None, "--appear-s", metavar="T",
+        help="Mission time at which the placed targets appear, s (MultiUAV2's time-based "
+             "distribution; before it no sensor sees them). Default: there from the start."),
+    appear_every_s: float | None = typer.Option(
+        None, "--appear-every-s", metavar="D",
+        help="With --random: its k-th target appears at --appear-s + k D seconds."),
+    threat: str | None = typer.Option(
+        None, "--threat", metavar="R,P",
+        help="The placed targets are threats: lethal radius R m, probability P in (0, 1] of "
+             "destroying a vehicle per second inside it."),
 ) -> None:
     from counter_cli.targets.requests import RANDOM_MODES
     from counter_cli.targets.stage import place_targets
@@ -188,7 +242,8 @@ def place(
     placements = build_placements(
         at=at, heading_deg=heading_deg, type_=type_, road=road, along_m=along_m,
         against=against, random=random, count=count, box=box, mean=mean, sigma=sigma, rho=rho,
-        heading=heading, heading_sigma_deg=heading_sigma_deg,
+        heading=heading, heading_sigma_deg=heading_sigma_deg, appear_s=appear_s,
+        appear_every_s=appear_every_s, threat=threat,
     )
     if not placements and list_file is None:
         raise ParameterError("nothing to place: give --at, --road, --random or --list")

@@ -67,6 +67,7 @@ from counter_cli.mission.search import (
 from counter_cli.mission.sensing import MissionSensing, SenseState, sense_numpy
 from counter_cli.mission.stepping import Stepping
 from counter_cli.mission.tasks import DETECTED, MACHINES, UNDETECTED, Beliefs
+from counter_cli.mission.threats import Threats, threat_generator
 from counter_cli.mission.trips import battery_plenty, distance_bound_m, surely_outside
 from counter_cli.roads.lookup import RoadIndex
 from counter_cli.sensors import atr
@@ -174,6 +175,10 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         self.txy = np.asarray(targets.pos_enu_m, float).reshape(nt, 2)
         self.killed = np.zeros(nt, bool)
         self.reported_type = np.full(nt, -1, dtype=np.int64)
+        # pop-up targets and threats (from the targets file; inert when it has neither)
+        self.threats = Threats(targets, self.dt)
+        self._seed = int(seed)
+        self._threat_rng: np.random.Generator | None = None  # (made at the first draw)
         self.t_reported = np.full(nt, np.nan)
         # On-road targets are approached along their road, on its centre line (the road rule
         # needs the MAV over the same road when it sees the target).
@@ -434,6 +439,24 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         self.prev_pos[:] = sim.y[:, :3]  # in place: the core holds these arrays
         self.prev_vel[:] = sim.y[:, 3:6]
 
+    def _threat_step(self) -> None:
+        """After the step's other ends: targets due appear (events), then the live threats'
+        kill draws (:meth:`.threats.Threats.kills`); a destroyed carrier takes the vehicles
+        stowed aboard with it."""
+        th = self.threats
+        for j in th.appear(self.t).tolist():
+            self.event("target_appeared", None, j, x_m=round(float(self.txy[j, 0]), 3),
+                       y_m=round(float(self.txy[j, 1]), 3))
+        if self._threat_rng is None:
+            self._threat_rng = threat_generator(self._seed)
+        for r, j in th.kills(self.sim.y[:, :3], self.phase == FLYING, self._threat_rng):
+            a = self.agents[r]
+            tid = self.targets.ids[j]
+            self._end(a, CRASHED, "destroyed", cause="threat", threat=tid)
+            for b in self.agents:
+                if b.carrier == r and self.phase[b.row] == STOWED:
+                    self._end(b, CRASHED, "destroyed", cause="carrier", threat=tid)
+
     def _build_step_tables(self) -> None:
         """Per-row constants and scratch of the compiled per-step parts (after the team)."""
         n = len(self.agents)
@@ -528,6 +551,8 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         if todo < 0:  # a batch for the Embree backend: this step takes the numpy path
             self._sense_groups()
             return
+        if not self.threats.present.all():
+            todo = self._hide_absent()
         if todo > 0:
             self._sense_apply()
 
@@ -555,7 +580,21 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         belief = self.beliefs.state[[self.beliefs.row[a.id] for a in self.agents]]
         sense_numpy(self.sim.y, self.phase == FLYING, belief, groups, self.targets, self.txy,
                     self.roads, self.los, self.target_road, self._sense_state)
+        if not self.threats.present.all():
+            self._hide_absent()
         self._sense_apply()
+
+    def _hide_absent(self) -> int:
+        """Targets that have not appeared yet are seen by no sensor: this step's designations
+        and looks of them are dropped, and no vehicle remembers seeing them (so a look is taken
+        only after a target has been in view since it appeared). Returns the designations and
+        looks left to handle."""
+        st = self._sense_state
+        absent = ~self.threats.present
+        st.detect[:, absent] = False
+        st.taken[:, absent] = False
+        st.prev_visible[:, absent] = False
+        return int(st.detect.sum() + st.taken.sum())
 
     def _detect(self, a: Agent, seen: np.ndarray) -> None:
         st = self.beliefs.of(a.id)
@@ -1201,6 +1240,8 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         self.beliefs.adopt(a.id, j, int(self.beliefs.epoch[r, j]),
                            self.machine.index(self.machine.after("attack")))
         self.event("attacked", a.id, j, killed=bool(hit))
+        if hit and self.threats.remove(j):
+            self.event("threat_removed", a.id, j)
         self._broadcast_state(a, j)
         a.task = None
         # The munition is spent: it ends with the attack.
@@ -1280,6 +1321,13 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         out["envelope"] = self._envelope()
         if self._turbulence is not None:
             out["turbulence"] = self._turbulence.spec.params()
+        if self.threats.any:  # (only then: runs without keep their summary)
+            th = self.threats
+            out["threats"] = {
+                "threats": len(th.rows), "removed": int((~th.alive).sum()),
+                "vehicles_destroyed": counts.get("destroyed", 0),
+                "pop_up_targets": int((th.appear_s > 0).sum()),
+                "appeared": counts.get("target_appeared", 0)}
         return out
 
     def _envelope(self) -> dict[str, Any]:

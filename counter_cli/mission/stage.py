@@ -240,5 +240,9 @@ def run_mission(*, mission: Path, city: Path, roads: Path, wind: Path | None = N
     params = {"seed": seed, "duration_s": loop.duration_s, "rng_consumers": list(CONSUMERS)}
     if still_air:  # (only then: the other runs' params are unchanged)
         params["still_air"] = True
+    if loop.threats.any:  # (likewise) the kill draws' stream, beside the consumers
+        from counter_cli.mission.threats import THREAT_SPAWN_KEY
+
+        params["threat_spawn_key"] = THREAT_SPAWN_KEY
     summary = write_run(loop, output, inputs, params, recording)
     return {"output": str(output), **summary}

@@ -90,7 +90,9 @@ class Stepping:
         messages: sensing; after planning: guidance) when :meth:`_core_ready` says so."""
         done = 0
         stage = S_DYN
-        core = self._core
+        # (while a target is still to appear or a threat lives, every step is Python's: the
+        # compiled core knows neither, see .threats)
+        core = None if self.threats.active else self._core
         while True:
             if core is not None and stage in _CORE_ENTRY and self._core_ready(stage == S_SENSE):
                 entry = _CORE_ENTRY[stage]
@@ -369,6 +371,8 @@ class Stepping:
             self.t = self._next_time(self.t)
         if stage <= S_HAZ:
             self._after_dynamics()
+            if self.threats.active:
+                self._threat_step()
         if stage <= S_MSG:
             self._comms_update()
             for msg in self.comms.due(self.t):

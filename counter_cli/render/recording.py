@@ -9,6 +9,9 @@ Entity tree (ENU metres, z up; the timeline ``sim_time`` is mission time as a du
     world/wind                    Arrows3D on a horizontal slice of the wind grid, static
     world/targets                 Boxes3D (type, size, heading) static; colour + label by state
     world/targets/heading         Arrows3D, each target's heading, static
+    world/threats                 LineStrips3D, each live threat's lethal radius (a ring on the
+                                  ground and one at 0.7 R up), from its appearance to its removal
+    world/threat_kills            Points3D where threats destroyed vehicles (accumulating)
     world/vehicles/<id>           Transform3D (position, attitude) per sample
     world/vehicles/<id>/body      the vehicle's shape in its body frame (FRD), static
     world/paths/<id>              the whole flown track, static (faint)
@@ -47,7 +50,8 @@ APPLICATION_ID = "counter"
 TIMELINE = "sim_time"
 
 LOOK_TYPES = frozenset({"look"})
-WARN_TYPES = frozenset({"crashed", "battery_out", "battery out", "misidentified", "link_lost",
+WARN_TYPES = frozenset({"crashed", "destroyed", "battery_out", "battery out", "misidentified",
+                        "link_lost",
                         "link lost", "message_lost", "look_failed", "look_plan_failed",
                         "abandoned"})
 DEFAULT_TARGET_SIZE_M = (6.0, 3.0)  # length, width when the targets file lacks the target
@@ -184,14 +188,97 @@ def _log_targets(rec, rr, run: Run, targets_path: Path, tcol) -> None:
     state = np.asarray(tr["target_state"], dtype=np.int64)
     changed = np.ones(len(state), dtype=bool)
     changed[1:] = np.any(state[1:] != state[:-1], axis=1)
+    # a pop-up target (appear_s > 0) is grey and says when it appears until it does
+    appear = np.asarray(tset.appear_s)[idx]
+    for a in np.unique(appear[appear > 0]):
+        k = int(np.searchsorted(run.time_s, a - 1e-9))
+        if k < len(changed):
+            changed[k] = True
     rows = np.flatnonzero(changed)
     names = tr.target_states
     rgb = style.state_rgb(names)
     st = np.clip(state[rows], 0, len(names) - 1)
-    labels = [f"{ids[j]} {types[j]}: {names[s]}" for row in st for j, s in enumerate(row)]
+    absent = run.time_s[rows][:, None] + 1e-9 < appear[None, :]
+    colors = np.where(absent[..., None], np.uint8(110), rgb[st]).astype(np.uint8)
+    labels = [f"{ids[j]} {types[j]}: " + (f"appears at {appear[j]:g} s" if absent[r, j]
+                                          else names[s])
+              for r, row in enumerate(st) for j, s in enumerate(row)]
     rec.send_columns("world/targets", indexes=[tcol(run.time_s[rows])],
-                     columns=rr.Boxes3D.columns(colors=rgb[st].reshape(-1, 3),
+                     columns=rr.Boxes3D.columns(colors=colors.reshape(-1, 3),
                                                 labels=labels).partition([len(ids)] * len(rows)))
+
+
+def threat_rows(events: list[dict[str, Any]], targets_path: Path) -> dict[str, list]:
+    """What the recording draws of the run's threats: ``threats``, one ``(target id, lethal
+    radius m, appears s, removed s or None)`` per threat of the targets file (in file order),
+    and ``kills``, one ``(t_s, vehicle, threat id)`` per vehicle a threat destroyed."""
+    from counter_cli.targets import read_targets
+
+    tset, _ = read_targets(targets_path)
+    removed = {ev.get("target"): float(ev["t_s"]) for ev in events
+               if ev["type"] == "threat_removed"}
+    threats = [(tset.ids[j], float(tset.lethal_radius_m[j]), float(tset.appear_s[j]),
+                removed.get(tset.ids[j])) for j in np.flatnonzero(tset.is_threat)]
+    kills = [(float(ev["t_s"]), str(ev.get("vehicle")), str(ev.get("threat")))
+             for ev in events if ev["type"] == "destroyed" and ev.get("cause") == "threat"]
+    return {"threats": threats, "kills": kills}
+
+
+def _ring(center_xy: np.ndarray, radius_m: float, z_m: float, k: int = 64) -> np.ndarray:
+    """(k + 1, 3) a closed horizontal circle, ENU m."""
+    a = np.linspace(0.0, 2.0 * np.pi, k + 1)
+    return np.c_[center_xy[0] + radius_m * np.sin(a), center_xy[1] + radius_m * np.cos(a),
+                 np.full(k + 1, z_m)]
+
+
+def _log_threats(rec, rr, run: Run, targets_path: Path, tcol) -> int:
+    """The threats' lethal radii while they live (rings at the ground and at 0.7 R, where the
+    dome's radius is 0.71 R) and the kills. Returns the number of threats."""
+    rows = threat_rows(run.events, targets_path)
+    if not rows["threats"]:
+        return 0
+    txy = run.target_xy_m()
+    t_end = float(run.time_s[-1])
+    # the strips of every threat alive at each change (an appearance or a removal)
+    spans = [(max(appear, 0.0), t_end + 1.0 if gone is None else gone)
+             for _tid, _r, appear, gone in rows["threats"]]
+    times = np.unique(np.array([t for span in spans for t in span if t <= t_end]))
+    strips, counts = [], []
+    for t in times:
+        n = 0
+        for (tid, radius, _a, _g), (t0, t1) in zip(rows["threats"], spans, strict=True):
+            m = run.target_index(tid)
+            if m is None or not t0 <= t + 1e-9 < t1:
+                continue
+            strips += [_ring(txy[m], radius, 0.5), _ring(txy[m], 0.71 * radius, 0.7 * radius)]
+            n += 2
+        counts.append(n)
+    if strips:
+        rec.send_columns("world/threats", indexes=[tcol(times)], columns=[
+            *rr.LineStrips3D.columns(strips=np.stack(strips)).partition(counts)])
+    else:  # (every threat appears after the run's end)
+        rec.send_columns("world/threats", indexes=[tcol(times)], columns=[
+            *rr.LineStrips3D.columns(strips=np.zeros((0, 65, 3))).partition(counts)])
+    rec.log("world/threats", rr.LineStrips3D.from_fields(colors=(230, 40, 40), radii=0.6),
+            static=True)
+    kills = rows["kills"]
+    if kills:
+        pts = []
+        for t, vid, _tid in kills:
+            j = run.vehicle_index(vid)
+            if j is not None:
+                k = run.sample_at(t)
+                v = run.traj.values
+                pts.append([v["x_m"][k, j], v["y_m"][k, j], v["z_m"][k, j]])
+        if pts:
+            kt = np.array([t for t, _v, _i in kills][:len(pts)])
+            counts_k = np.arange(1, len(pts) + 1)
+            allp = np.concatenate([np.asarray(pts[:c], dtype=np.float64) for c in counts_k])
+            rec.send_columns("world/threat_kills", indexes=[tcol(kt)], columns=[
+                *rr.Points3D.columns(positions=allp).partition(counts_k)])
+            rec.log("world/threat_kills", rr.Points3D.from_fields(colors=(255, 0, 0),
+                                                                   radii=4.0), static=True)
+    return len(rows["threats"])
 
 
 def _body_shape(vehicle_type: str) -> np.ndarray:
@@ -405,6 +492,7 @@ def write_recording(
             if wind is not None:
                 summary.update(_log_wind(rec, rr, Path(wind), wind_slice_m, max_wind_arrows))
             _log_targets(rec, rr, run, Path(targets), tcol)
+            n_threats = _log_threats(rec, rr, run, Path(targets), tcol)
             _log_vehicles(rec, rr, run, tcol, trail_s, trail_dt_s)
             n_looks = _log_looks(rec, rr, run, tcol, ray_s)
             _log_events(rec, rr, run, tcol)
@@ -424,5 +512,6 @@ def write_recording(
         "targets": len(run.traj.target_ids),
         "events": len(run.events),
         "looks": n_looks,
+        **({"threats": n_threats} if n_threats else {}),
         **summary,
     }

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+# Optional per-target properties (0: unset): appearance time and threat parameters.
+OPTIONAL = ("appear_s", "lethal_radius_m", "kill_probability_per_s")
 
 
 def target_ids(n: int) -> tuple[str, ...]:
@@ -29,6 +32,13 @@ class TargetSet:
         is_target: (n,) bool, False for decoys.
         road: (n,) id of the road or parking lot the target stands on, or None.
         placement: (n,) the mode that placed it ("explicit", "list", "road", "area", ...).
+        appear_s: (n,) float64 mission time at which each target appears, s (0: there from the
+            start; MultiUAV2's time-based distribution). Not given: all zero.
+        lethal_radius_m: (n,) float64 the lethal radius of a target that is a threat, m (0: no
+            threat). Not given: all zero.
+        kill_probability_per_s: (n,) float64 a threat's probability of destroying a vehicle in
+            one second inside its lethal radius, in (0, 1] (0 where no threat). Not given: all
+            zero.
     """
 
     ids: tuple[str, ...]
@@ -42,6 +52,20 @@ class TargetSet:
     is_target: np.ndarray
     road: tuple[str | None, ...]
     placement: tuple[str, ...]
+    appear_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lethal_radius_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    kill_probability_per_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        n = len(self.ids)
+        for name in OPTIONAL:
+            v = np.asarray(getattr(self, name), dtype=np.float64)
+            object.__setattr__(self, name, np.zeros(n) if v.size == 0 and n else v.reshape(n))
+
+    @property
+    def is_threat(self) -> np.ndarray:
+        """(n,) bool: the targets that are threats (a lethal radius)."""
+        return self.lethal_radius_m > 0.0
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -62,6 +86,9 @@ class TargetSet:
                 "is_target": bool(self.is_target[i]),
                 "road": self.road[i],
                 "placement": self.placement[i],
+                # the optional properties only where set (files without them are unchanged)
+                **{k: float(getattr(self, k)[i]) for k in OPTIONAL
+                   if getattr(self, k)[i] != 0.0},
             }
             for i in range(len(self))
         ]

@@ -46,8 +46,12 @@ class _Rows:
     types: list[TargetType] = field(default_factory=list)
     mode: list[str] = field(default_factory=list)
     road_hint: list[int] = field(default_factory=list)  # requested road index, -1 for none
+    # appear_s, lethal_radius_m, kill_probability_per_s (0: unset)
+    extra: list[tuple[float, float, float]] = field(default_factory=list)
 
-    def add(self, x, y, heading, ttype, mode, road_hint=-1) -> None:
+    def add(self, x, y, heading, ttype, mode, road_hint=-1,
+            extra: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.extra.append(extra)
         self.x.append(float(x))
         self.y.append(float(y))
         self.heading.append(float(heading))
@@ -170,6 +174,14 @@ def _rng(seed: int, k: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(k,)))
 
 
+def _extra(req: dict[str, Any], k: int = 0) -> tuple[float, float, float]:
+    """``(appear_s, lethal_radius_m, kill_probability_per_s)`` of a request's k-th target: it
+    appears at ``appear_s + k * appear_every_s`` (MultiUAV2's time-based distribution)."""
+    appear = req.get("appear_s", 0.0) + k * req.get("appear_every_s", 0.0)
+    return (float(appear), float(req.get("lethal_radius_m", 0.0)),
+            float(req.get("kill_probability_per_s", 0.0)))
+
+
 def place_all(
     world: World,
     types: TargetTypes,
@@ -201,18 +213,19 @@ def place_all(
         if mode == "explicit":
             n = len(rows) + 1
             _refuse(world, req["x"], req["y"], f"target {n} (placement {i + 1})", world.city_path)
-            rows.add(req["x"], req["y"], req["heading_deg"], types.find(req["type"]), mode)
+            rows.add(req["x"], req["y"], req["heading_deg"], types.find(req["type"]), mode,
+                     extra=_extra(req))
         elif mode == "road":
             x, y, h, r = _place_on_road(world, req, lines, where)
             n = len(rows) + 1
             _refuse(world, x, y, f"target {n} (placement {i + 1}, road {world.roads.ids[r]})",
                     world.city_path)
-            rows.add(x, y, h, types.find(req["type"]), mode, road_hint=r)
+            rows.add(x, y, h, types.find(req["type"]), mode, road_hint=r, extra=_extra(req))
         elif mode in RANDOM_MODES:
             pos, head, chosen = place_random(world, types, req, _rng(seed, k_random), where)
             k_random += 1
-            for (x, y), h, t in zip(pos, head, chosen, strict=True):
-                rows.add(x, y, h, t, mode)
+            for k, ((x, y), h, t) in enumerate(zip(pos, head, chosen, strict=True)):
+                rows.add(x, y, h, t, mode, extra=_extra(req, k))
         else:  # normalize_request refuses these first
             raise ParameterError(f"{where}: unknown mode {mode!r}")
     return _target_set(world, rows)
@@ -239,4 +252,8 @@ def _target_set(world: World, rows: _Rows) -> TargetSet:
         is_target=np.array([t.is_target for t in rows.types], dtype=bool),
         road=tuple(roads),
         placement=tuple(rows.mode),
+        appear_s=np.round([e[0] for e in rows.extra], _DECIMALS).reshape(n),
+        lethal_radius_m=np.array([e[1] for e in rows.extra], dtype=np.float64).reshape(n),
+        kill_probability_per_s=np.array([e[2] for e in rows.extra],
+                                        dtype=np.float64).reshape(n),
     )

@@ -20,6 +20,12 @@ HEADINGS = ("fixed", "uniform", "normal")
 RANDOM_TYPE = "random"
 
 _HEADING_KEYS = ("heading", "heading_deg", "heading_sigma_deg")
+# Optional on every mode (written to the normalized request only when given): when the targets
+# appear, s (MultiUAV2's time-based distribution: a random request's k-th target appears at
+# appear_s + k * appear_every_s), and the threat they are (both keys, or neither).
+_TIME_KEYS = ("appear_s",)
+_THREAT_KEYS = ("lethal_radius_m", "kill_probability_per_s")
+_COMMON = (*_TIME_KEYS, *_THREAT_KEYS)
 _KEYS: dict[str, tuple[str, ...]] = {
     "explicit": ("x", "y", "heading_deg", "type"),
     "road": ("road", "along_m", "against", "type"),
@@ -88,11 +94,37 @@ def _heading(c: _Checker, raw: Mapping[str, Any], default: str) -> dict[str, Any
 
 
 def normalize_request(i: int, raw: Any, types: TargetTypes) -> dict[str, Any]:
-    """Validate request ``i`` (0-based) and return it with every key filled in.
+    """Validate request ``i`` (0-based) and return it with every key filled in (the optional
+    appearance and threat keys only when given).
 
     Raises:
         ParameterError: for an unknown mode or key, a missing key or a bad value.
     """
+    out = _normalize_mode(i, raw, types)
+    c = _Checker(i, out["mode"])
+    for key in ("appear_s", "appear_every_s"):
+        if key in raw:
+            out[key] = c.number(key, raw[key])
+            if out[key] < 0.0:
+                raise c.fail(f"{key} must be >= 0 s, found {out[key]:g}")
+    if "appear_every_s" in out and "appear_s" not in out:
+        out["appear_s"] = 0.0
+    given = [k for k in _THREAT_KEYS if k in raw]
+    if len(given) == 1:
+        raise c.fail("a threat needs both lethal_radius_m and kill_probability_per_s")
+    if given:
+        r = out["lethal_radius_m"] = c.number("lethal_radius_m", raw["lethal_radius_m"])
+        if not r > 0.0:
+            raise c.fail(f"lethal_radius_m must be > 0 m, found {r:g}")
+        k = c.number("kill_probability_per_s", raw["kill_probability_per_s"])
+        if not 0.0 < k <= 1.0:
+            raise c.fail(f"kill_probability_per_s must be in (0, 1], found {k:g}")
+        out["kill_probability_per_s"] = k
+    return out
+
+
+def _normalize_mode(i: int, raw: Any, types: TargetTypes) -> dict[str, Any]:
+    """:func:`normalize_request` of the mode's own keys."""
     if not isinstance(raw, Mapping):
         raise ParameterError(f"placement {i + 1}: must be a table, found {raw!r}")
     mode = raw.get("mode")
@@ -101,7 +133,8 @@ def normalize_request(i: int, raw: Any, types: TargetTypes) -> dict[str, Any]:
             f"placement {i + 1}: unknown mode {mode!r} (modes: {', '.join(MODES)})"
         )
     c = _Checker(i, mode)
-    allowed = _KEYS[mode]
+    allowed = (*_KEYS[mode], *_COMMON, *(() if mode in ("explicit", "road")
+                                         else ("appear_every_s",)))
     unknown = sorted(set(raw) - set(allowed) - {"mode"})
     if unknown:
         raise c.fail(f"unknown key {unknown[0]!r} (allowed: mode, {', '.join(allowed)})")

@@ -10,6 +10,15 @@ Layout (format ``counter.targets``, schema 1)::
         "properties": {"id": "T01", "type": "tank", "type_number": 2, "length_m": 9.144,
                        "width_m": 3.048, "value": 8.0, "is_target": true, "heading_deg": 90.0,
                        "road": "road-003", "placement": "road"}}, ...]}
+
+Optional properties (absent: 0, and written only where not 0):
+
+* ``appear_s`` (s, >= 0): the mission time at which the target appears (MultiUAV2's
+  time-based distribution); before it, no sensor sees it.
+* ``lethal_radius_m`` (m, > 0) with ``kill_probability_per_s`` (in (0, 1]): the target is a
+  threat, which destroys a flying vehicle within ``lethal_radius_m`` (slant range from the
+  target on the ground) with that probability per second of exposure
+  (:mod:`counter_cli.mission.threats`). The two come together.
 """
 
 from __future__ import annotations
@@ -24,7 +33,7 @@ import numpy as np
 from counter_cli.artifacts import HEADER_KEY, check_header, load_json, write_json_atomic
 from counter_cli.errors import InputError
 from counter_cli.geometry_checks import check_number
-from counter_cli.targets.model import TargetSet
+from counter_cli.targets.model import OPTIONAL, TargetSet
 
 FORMAT = "counter.targets"
 SCHEMA_VERSION = 1
@@ -37,7 +46,7 @@ def to_geojson(targets: TargetSet, header: dict[str, Any]) -> dict[str, Any]:
     """The targets file as a JSON-ready dict."""
     features = []
     for rec in targets.records():
-        props = {k: rec[k] for k in _PROPS}
+        props = {k: rec[k] for k in (*_PROPS, *OPTIONAL) if k in rec}
         features.append({
             "type": "Feature",
             "id": rec["id"],
@@ -72,7 +81,7 @@ def read_targets(path: str | os.PathLike[str]) -> tuple[TargetSet, dict[str, Any
     feats = doc.get("features")
     if not isinstance(feats, list):
         raise InputError("FeatureCollection has no 'features' list", p)
-    cols: dict[str, list[Any]] = {k: [] for k in (*_PROPS, "x", "y")}
+    cols: dict[str, list[Any]] = {k: [] for k in (*_PROPS, *OPTIONAL, "x", "y")}
     for i, f in enumerate(feats):
         where = f"feature {i + 1}"
         try:
@@ -98,6 +107,8 @@ def read_targets(path: str | os.PathLike[str]) -> tuple[TargetSet, dict[str, Any
             raise InputError(f"{where}: road must be a string or null", p)
         for k in ("id", "type", "type_number", "is_target", "road", "placement"):
             cols[k].append(props[k])
+        for k, v in zip(OPTIONAL, _optional(p, where, props), strict=True):
+            cols[k].append(v)
     n = len(feats)
     targets = TargetSet(
         ids=tuple(str(v) for v in cols["id"]),
@@ -111,5 +122,31 @@ def read_targets(path: str | os.PathLike[str]) -> tuple[TargetSet, dict[str, Any
         is_target=np.asarray(cols["is_target"], dtype=bool),
         road=tuple(cols["road"]),
         placement=tuple(str(v) for v in cols["placement"]),
+        **{k: np.asarray(cols[k], dtype=np.float64) for k in OPTIONAL},
     )
     return targets, header
+
+
+def _optional(p: Path, where: str, props: dict[str, Any]) -> tuple[float, float, float]:
+    """A feature's ``(appear_s, lethal_radius_m, kill_probability_per_s)`` (0 when absent).
+
+    Raises:
+        InputError: a value out of range, or one threat property without the other.
+    """
+    appear = _num(p, where, "appear_s", props.get("appear_s", 0.0))
+    if appear < 0.0:
+        raise InputError(f"{where}: appear_s must be >= 0 s, found {appear:g}", p)
+    given = [k for k in ("lethal_radius_m", "kill_probability_per_s") if k in props]
+    if len(given) == 1:
+        other = ({"lethal_radius_m", "kill_probability_per_s"} - set(given)).pop()
+        raise InputError(f"{where}: a threat needs both lethal_radius_m and "
+                         f"kill_probability_per_s ({given[0]} without {other})", p)
+    if not given:
+        return appear, 0.0, 0.0
+    radius = _num(p, where, "lethal_radius_m", props["lethal_radius_m"])
+    if not radius > 0.0:
+        raise InputError(f"{where}: lethal_radius_m must be > 0 m, found {radius:g}", p)
+    kill = _num(p, where, "kill_probability_per_s", props["kill_probability_per_s"])
+    if not 0.0 < kill <= 1.0:
+        raise InputError(f"{where}: kill_probability_per_s must be in (0, 1], found {kill:g}", p)
+    return appear, radius, kill
