@@ -111,6 +111,19 @@ def test_a_pop_up_target_is_not_sensed_before_it_appears_and_is_after(world, tmp
     assert seen[0]["type"] == "designated"
     assert summary["threats"] == {"threats": 0, "removed": 0, "vehicles_destroyed": 0,
                                   "pop_up_targets": 1, "appeared": 1}
+    # the recording: the target grey, "appears at 30 s", until a row at its appearance
+    from counter_cli.render.recording import write_recording
+    from tests.render.test_recording import _read
+
+    write_recording(out, city=w / "city.glb", roads=w / "roads.geojson",
+                    targets=w / "targets.geojson", wind=None)
+    _stores, ents = _read(out / rf.RECORDING)
+    t_rows = ents["/world/targets"]["t"].tolist()
+    assert 0.0 in t_rows and APPEAR_S in t_rows
+    labels = [x for b in ents["/world/targets"]["batches"]
+              for c in b.schema.names if c.endswith("text") or "label" in c.lower()
+              for x in b.column(c).to_pylist() if x]
+    assert any("appears at 30 s" in str(x) for x in labels), labels[:3]
     # the same target from the start is designated on the first pass, before APPEAR_S
     _s, plain = run(world, tmp_path, "plain", duration=20.0)
     first = next(e for e in events(plain) if e["type"] == "designated")
@@ -169,6 +182,15 @@ def test_a_threat_destroys_a_vehicle_in_its_radius_and_the_recording_shows_it(wo
     rows = threat_rows(ev, w / "targets.geojson")
     assert rows["kills"] == [(e["t_s"], e["vehicle"], "T01") for e in dead[:2]]
     assert rows["threats"] == [("T01", 400.0, 0.0, None)]
+    from counter_cli.render.recording import write_recording
+    from tests.render.test_recording import _read
+
+    rec = write_recording(out, city=w / "city.glb", roads=w / "roads.geojson",
+                          targets=w / "targets.geojson", wind=None)
+    assert rec["threats"] == 1
+    _stores, ents = _read(out / rf.RECORDING)
+    assert ents["/world/threats"]["t"].tolist() == [0.0]  # there from the start, never removed
+    assert ents["/world/threat_kills"]["t"].tolist() == [e["t_s"] for e in dead[:2]]
 
 
 def _wide_area(tmp: Path) -> Path:
