@@ -274,15 +274,24 @@ def list_(
         common.print_json(records)
         return
     table = Table(title=f"{len(records)} targets in {targets_file}", title_justify="left")
+    # (the pop-up and threat columns only when some target has them)
+    pop = any("appear_s" in r for r in records)
+    threat = any("lethal_radius_m" in r for r in records)
     for name, justify in (("id", "left"), ("type", "left"), ("x m", "right"), ("y m", "right"),
-                          ("heading deg", "right"), ("road", "left"), ("value", "right")):
+                          ("heading deg", "right"), ("road", "left"), ("value", "right"),
+                          *((("appears s", "right"),) if pop else ()),
+                          *((("threat R m, P/s", "right"),) if threat else ())):
         table.add_column(name, justify=justify)  # type: ignore[arg-type]
     for r in records:
         kind = r["type"] if r["is_target"] else f"{r['type']} (decoy)"
         heading = f"{r['heading_deg']:.1f}"
         heading = "0.0" if heading == "360.0" else heading  # 359.96 is (nearly) north
+        extra = [f"{r.get('appear_s', 0.0):g}"] if pop else []
+        if threat:
+            extra.append(f"{r['lethal_radius_m']:g}, {r['kill_probability_per_s']:g}"
+                         if "lethal_radius_m" in r else "-")
         table.add_row(r["id"], kind, f"{r['x_m']:.2f}", f"{r['y_m']:.2f}", heading,
-                      r["road"] or "-", f"{r['value']:g}")
+                      r["road"] or "-", f"{r['value']:g}", *extra)
     common.stdout.print(table)
 
 

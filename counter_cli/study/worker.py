@@ -110,6 +110,10 @@ def _keep(loop, task: dict[str, Any], folder: str, recording: bool) -> None:
               "rng_consumers": list(CONSUMERS)}
     if not task["ambient_wind"] and task["wind"] is None:  # as `mission run --still-air`
         params["still_air"] = True
+    if loop.threats.any:  # as `mission run`: the kill draws' stream
+        from counter_cli.mission.threats import THREAT_SPAWN_KEY
+
+        params["threat_spawn_key"] = THREAT_SPAWN_KEY
     write_run(loop, out, inputs, params, recording)
 
 

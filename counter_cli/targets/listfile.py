@@ -7,9 +7,13 @@ TOML::
     y = -40.0           # metres north
     heading_deg = 90.0  # compass, optional (default 0)
     type = "tank"       # name or number, optional (default: the first type)
+    appear_s = 120.0    # optional: appears at this mission time, s (default 0)
+    lethal_radius_m = 150.0         # optional, with kill_probability_per_s: a threat
+    kill_probability_per_s = 0.05
 
-CSV: a header row naming the columns ``x,y[,heading_deg][,type]`` (any order), one target a
-row; blank lines and lines starting with ``#`` are skipped.
+CSV: a header row naming the columns ``x,y[,heading_deg][,type][,appear_s]
+[,lethal_radius_m,kill_probability_per_s]`` (any order), one target a row; blank lines and
+lines starting with ``#`` are skipped (an empty optional cell: unset).
 """
 
 from __future__ import annotations
@@ -27,7 +31,8 @@ from counter_cli.errors import InputError
 from counter_cli.targets.types import TargetType, TargetTypes
 
 LIST_FORMAT = "counter.target_list"
-_KEYS = ("x", "y", "heading_deg", "type")
+_KEYS = ("x", "y", "heading_deg", "type", "appear_s", "lethal_radius_m",
+         "kill_probability_per_s")
 
 
 @dataclass(frozen=True)
@@ -39,6 +44,7 @@ class ListedTarget:
         heading_deg: compass heading, degrees.
         type: its type.
         where: how to name it in messages ("target 3", "target 3 (line 4)").
+        extra: ``(appear_s, lethal_radius_m, kill_probability_per_s)``, 0 where unset.
     """
 
     x_m: float
@@ -46,6 +52,7 @@ class ListedTarget:
     heading_deg: float
     type: TargetType
     where: str
+    extra: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def _number(p: Path, where: str, key: str, v: Any) -> float:
@@ -69,7 +76,11 @@ def _target(p: Path, where: str, raw: dict[str, Any], types: TargetTypes) -> Lis
     heading = raw.get("heading_deg")
     type_key = raw.get("type")
     ttype = types.default if type_key in (None, "") else types.resolve(type_key, where, p)
+    from counter_cli.targets.targetfile import check_optional
+
+    given = {k: _number(p, where, k, raw[k]) for k in _KEYS[4:] if raw.get(k) not in (None, "")}
     return ListedTarget(
+        extra=check_optional(p, where, given),
         x_m=_number(p, where, "x", raw["x"]),
         y_m=_number(p, where, "y", raw["y"]),
         heading_deg=0.0 if heading in (None, "") else _number(p, where, "heading_deg", heading),
@@ -106,7 +117,7 @@ def _read_csv(p: Path, types: TargetTypes) -> list[ListedTarget]:
             if unknown:
                 raise InputError(
                     f"line {line_no}: unknown column {unknown[0]!r} "
-                    f"(columns: x, y, heading_deg, type)", p
+                    f"(columns: {', '.join(_KEYS)})", p
                 )
             if "x" not in header or "y" not in header:
                 raise InputError(f"line {line_no}: the header must name columns x and y", p)

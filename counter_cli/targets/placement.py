@@ -204,7 +204,7 @@ def place_all(
     rows = _Rows()
     for t in listed:
         _refuse(world, t.x_m, t.y_m, t.where, list_path or world.city_path)
-        rows.add(t.x_m, t.y_m, t.heading_deg, t.type, "list")
+        rows.add(t.x_m, t.y_m, t.heading_deg, t.type, "list", extra=t.extra)
     lines: dict[int, np.ndarray] = {}
     k_random = 0
     for i, req in enumerate(requests):

@@ -107,7 +107,7 @@ def read_targets(path: str | os.PathLike[str]) -> tuple[TargetSet, dict[str, Any
             raise InputError(f"{where}: road must be a string or null", p)
         for k in ("id", "type", "type_number", "is_target", "road", "placement"):
             cols[k].append(props[k])
-        for k, v in zip(OPTIONAL, _optional(p, where, props), strict=True):
+        for k, v in zip(OPTIONAL, check_optional(p, where, props), strict=True):
             cols[k].append(v)
     n = len(feats)
     targets = TargetSet(
@@ -127,8 +127,9 @@ def read_targets(path: str | os.PathLike[str]) -> tuple[TargetSet, dict[str, Any
     return targets, header
 
 
-def _optional(p: Path, where: str, props: dict[str, Any]) -> tuple[float, float, float]:
-    """A feature's ``(appear_s, lethal_radius_m, kill_probability_per_s)`` (0 when absent).
+def check_optional(p: Path, where: str, props: dict[str, Any]) -> tuple[float, float, float]:
+    """A target's ``(appear_s, lethal_radius_m, kill_probability_per_s)`` (0 when absent),
+    from its properties (a targets file's feature, a list file's target).
 
     Raises:
         InputError: a value out of range, or one threat property without the other.

@@ -291,3 +291,34 @@ def test_targets_place_writes_appearance_and_threats(world, tmp_path, cli):
                 tmp_path / "bad.geojson", "--at", "508.7,-233.2", *bad)
         assert r.returncode == 2, bad
         assert len(r.stderr.strip().splitlines()) == 1 and message in r.stderr, r.stderr
+
+
+def test_list_files_carry_appearance_and_threats_and_targets_list_shows_them(world, tmp_path,
+                                                                             cli):
+    csv = tmp_path / "list.csv"
+    csv.write_text("x,y,type,appear_s,lethal_radius_m,kill_probability_per_s\n"
+                   "508.7,-233.2,tank,45,,\n508.7,-233.2,tank,,120,0.25\n")
+    toml = tmp_path / "list.toml"
+    toml.write_text('[[target]]\nx = 508.7\ny = -233.2\nappear_s = 10.0\n'
+                    'lethal_radius_m = 90.0\nkill_probability_per_s = 1.0\n')
+    from counter_cli.targets.targetfile import read_targets
+
+    for lst, want in ((csv, [(45.0, 0.0, 0.0), (0.0, 120.0, 0.25)]),
+                      (toml, [(10.0, 90.0, 1.0)])):
+        out = tmp_path / f"{lst.suffix[1:]}.geojson"
+        r = cli("targets", "place", world / "city.glb", world / "roads.geojson", "-o", out,
+                "--list", lst)
+        assert r.returncode == 0, r.stderr
+        ts, _ = read_targets(out)
+        got = list(zip(ts.appear_s.tolist(), ts.lethal_radius_m.tolist(),
+                       ts.kill_probability_per_s.tolist(), strict=True))
+        assert got == want
+    r = cli("targets", "list", tmp_path / "csv.geojson")
+    assert "appears s" in r.stdout and "120, 0.25" in r.stdout
+    assert "appears s" not in cli("targets", "list", world / "targets.geojson").stdout
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y,lethal_radius_m\n508.7,-233.2,120\n")
+    r = cli("targets", "place", world / "city.glb", world / "roads.geojson", "-o",
+            tmp_path / "bad.geojson", "--list", bad)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert str(bad) in r.stderr and "needs both" in r.stderr
