@@ -61,6 +61,14 @@ class Scene(NamedTuple):
     embree_min: int  # the batch from which LineOfSight would ask Embree
 
 
+class ThreatZones(NamedTuple):
+    """The threats' lethal domes (:mod:`.threats`): ``k`` of them, in target order."""
+
+    site_enu_m: np.ndarray  # (k, 3) the threats' positions on the ground, m
+    radius2_m2: np.ndarray  # (k,) squared lethal radii, m^2
+    on: np.ndarray  # (k,) bool, alive and appeared (updated in place)
+
+
 class LogRow(NamedTuple):
     """What a log row records besides the fleet state and :class:`Vehicles`."""
 

@@ -9,7 +9,8 @@ the log row (:func:`.record.record_row`) -- so :func:`run_steps` runs them back 
 as many steps as it may, and returns to Python at the first point where Python has work:
 
 * ``RET_HAZ``: after a step's dynamics, a vehicle ends (crash, battery) or the building test
-  needs Embree; nothing of the hazards is committed (Python redoes them);
+  needs Embree, or a flying vehicle is inside a live threat's radius (Python draws the kills,
+  :mod:`.threats`); nothing of the hazards is committed (Python redoes them);
 * ``RET_MSG``: after a step's dynamics and hazards, when messages are due (the caller says at
   which step: ``msg_step``), or the link check is and either is not run here (``io[IO_COMMS]``
   off) or would change a link (:func:`.comms_core.link_check`), or status reports the core
@@ -60,6 +61,7 @@ from counter_cli.mission.record import record_row
 from counter_cli.mission.route_guidance import _follow
 from counter_cli.mission.runfiles import PHASES
 from counter_cli.mission.sensing import _sense_step
+from counter_cli.mission.threats import any_exposed
 from counter_cli.mission.trips import battery_plenty, distance_bound_m, surely_outside
 from counter_cli.mission.turbulence import add_gusts, no_gusts, step_gusts
 from counter_cli.vehicles.dynamics.rigid_body import airspeed_many
@@ -138,7 +140,7 @@ def _behaviour_trip(t_s, y, vehicles, trips, reserve_s):
 
 @numba.njit(cache=True)
 def run_steps(io, fio, t_step, state, cmd, params, wind, gusts, vehicles, hazards, scene, sense,
-              trips, routes, row, buffers, radio):
+              trips, routes, row, buffers, radio, zones):
     """Run up to ``io[IO_MAX]`` major steps (see the module docstring for where it stops).
 
     Args:
@@ -157,6 +159,7 @@ def run_steps(io, fio, t_step, state, cmd, params, wind, gusts, vehicles, hazard
         routes: the :class:`~.arrays.Routes`.
         row, buffers: the :class:`~.arrays.LogRow` and :class:`~.arrays.LogBuffers`.
         radio: the :class:`~.arrays.Radio` (link check and status rounds).
+        zones: the :class:`~.arrays.ThreatZones` (none: a run without threats).
 
     Returns the ``RET_*`` code; ``io`` gets the steps completed, dynamics run, log rows
     written (from row ``io[IO_K0]``), the sensing count and the step index stopped in.
@@ -200,6 +203,8 @@ def run_steps(io, fio, t_step, state, cmd, params, wind, gusts, vehicles, hazard
             fio[FIO_SIM_T] = sim_t
             io[IO_DYN] += 1
             have_wind = False
+            if zones.on.shape[0] > 0 and any_exposed(y, flying, zones):
+                return RET_HAZ  # (before the ends: Python takes the step on from them)
             if after_dynamics(y, state.crashed, t, vehicles, hazards, scene) != 0:
                 return RET_HAZ
             if i == msg_step:
@@ -420,7 +425,8 @@ class QuietCore:
         held = (sim.y, forces.deflection_rad, forces.thrust_N, sim.surface_cmd,
                 sim.throttle_cmd, sim.integ, sim.crashed, sim.crash_time_s, sim.active,
                 lp.commands, lp.vehicles, lp.hazards, lp.scene, lp.log_row, tg.packed()[0],
-                tg._legs, b["time"], self._u_block, self.links, gusts.normals)
+                tg._legs, b["time"], self._u_block, self.links, gusts.normals,
+                lp.threats.zones)
         if self._held is not None and all(map(operator.is_, held, self._held)):
             return self._args
         cmd = lp.commands
@@ -439,5 +445,5 @@ class QuietCore:
             params, self._wind, gusts, lp.vehicles, lp.hazards, lp.scene, lp._sensing.tables,
             self.trips, Routes(wp, wp_start, leg, cyclic, done, tg.gains, lp._alt_default),
             lp.log_row, LogBuffers.of(b),
-            Radio(self.nodes, self.links, self.outbox, self._u_block))
+            Radio(self.nodes, self.links, self.outbox, self._u_block), lp.threats.zones)
         return self._args

@@ -449,7 +449,7 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
                        y_m=round(float(self.txy[j, 1]), 3))
         if self._threat_rng is None:
             self._threat_rng = threat_generator(self._seed)
-        for r, j in th.kills(self.sim.y[:, :3], self.phase == FLYING, self._threat_rng):
+        for r, j in th.kills(self.sim.y, self.phase == FLYING, self._threat_rng):
             a = self.agents[r]
             tid = self.targets.ids[j]
             self._end(a, CRASHED, "destroyed", cause="threat", threat=tid)

@@ -90,9 +90,9 @@ class Stepping:
         messages: sensing; after planning: guidance) when :meth:`_core_ready` says so."""
         done = 0
         stage = S_DYN
-        # (while a target is still to appear or a threat lives, every step is Python's: the
-        # compiled core knows neither, see .threats)
-        core = None if self.threats.active else self._core
+        # (while a target is still to appear, every step is Python's: the compiled sensing
+        # would see it; the core stops where a vehicle is inside a live threat, see .threats)
+        core = None if self.threats.pending else self._core
         while True:
             if core is not None and stage in _CORE_ENTRY and self._core_ready(stage == S_SENSE):
                 entry = _CORE_ENTRY[stage]

@@ -322,3 +322,41 @@ def test_list_files_carry_appearance_and_threats_and_targets_list_shows_them(wor
             tmp_path / "bad.geojson", "--list", bad)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert str(bad) in r.stderr and "needs both" in r.stderr
+
+
+@pytest.mark.parametrize("mission_kind", ["counter", "wide_area_search"])
+def test_the_core_with_threats_gives_the_python_run(world, tmp_path, mission_kind):
+    """The compiled core stops after the dynamics of each step with a vehicle inside a live
+    threat (Python draws the kills): the run is the one of every step in Python, bit for bit,
+    kills and (wide-area search) the removal included; and the core takes the other steps."""
+    from counter_cli.mission import core as cq
+    from counter_cli.mission.stage import prepare
+    from tests.mission.test_compiled_step import same_run
+    from tests.mission.test_loop import mission
+
+    if mission_kind == "counter":
+        w = _world_with(tmp_path, world, lethal_radius_m=400.0, kill_probability_per_s=0.02)
+        m, seed, seconds, kinds = mission(tmp_path, mavs=2), 1, 120.0, {"destroyed"}
+    else:
+        w = _world_with(tmp_path, world, lethal_radius_m=160.0, kill_probability_per_s=0.01)
+        m, seed, seconds, kinds = _wide_area(tmp_path), 2, 260.0, {"threat_removed"}
+    runs, taken = [], [0]
+    for core in (True, False):
+        loop = prepare(m, w / "city.glb", w / "roads.geojson", None, w / "targets.geojson",
+                       seed, seconds)
+        assert loop._core is not None
+        if core:
+            call = loop._core.call
+
+            def counted(*args, _call=call, _loop=loop):
+                ret = _call(*args)
+                taken[0] += int(_loop._core.io[cq.IO_STEPS])
+                return ret
+            loop._core.call = counted
+        else:
+            loop._core = None
+        loop.run()
+        runs.append(loop)
+    assert kinds <= {e["type"] for e in runs[0].events}
+    assert taken[0] > 0.3 * len(runs[0].log)
+    same_run(*runs)
