@@ -360,3 +360,25 @@ def test_the_core_with_threats_gives_the_python_run(world, tmp_path, mission_kin
     assert kinds <= {e["type"] for e in runs[0].events}
     assert taken[0] > 0.3 * len(runs[0].log)
     same_run(*runs)
+
+
+def test_numpy_sensing_hides_a_pop_up_target_as_the_compiled_sensing_does(world, tmp_path):
+    """Before its appearance a target is hidden from both sensing paths alike: the run of the
+    numpy sensing (any footprint) is the compiled sensing's, bit for bit."""
+    from counter_cli.mission.stage import prepare
+    from tests.mission.test_compiled_step import same_run
+    from tests.mission.test_loop import mission
+
+    w = _world_with(tmp_path, world, appear_s=APPEAR_S)
+    m = mission(tmp_path)
+    runs = []
+    for numpy_sense in (False, True):
+        loop = prepare(m, w / "city.glb", w / "roads.geojson", None, w / "targets.geojson", 1,
+                       150.0)
+        assert loop._sensing is not None
+        if numpy_sense:
+            loop._sensing.step = lambda y, f, b: -1  # every step takes the numpy path
+        loop.run()
+        runs.append(loop)
+    assert {"target_appeared", "designated", "look"} <= {e["type"] for e in runs[0].events}
+    same_run(*runs)
