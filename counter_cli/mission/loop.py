@@ -6,7 +6,8 @@ Each major step (``timing.major_step_s``, 0.1 s like MultiUAV2):
    ``major / dynamics_step`` substeps (100 Hz) under the commands set at the start of the step;
 2. stowed vehicles ride with their carrier; crashes (ground contact from the integrator,
    buildings: the step's flown segment against the building meshes) and empty batteries end a
-   vehicle (its state is frozen, its phase says why -- never a NaN);
+   vehicle (its state is frozen, its phase says why -- never a NaN); pop-up targets due appear
+   and live threats draw their kills (:mod:`~counter_cli.mission.threats`);
 3. messages due by now are delivered and handled (beliefs merge, tasks, acknowledgements);
 4. sensors: footprints with the visibility rules; searchers detect and designate (with a
    position estimate); lookers take a look when a visible target leaves the footprint
