@@ -1,4 +1,6 @@
-"""Pop-up targets and threats (MultiUAV2's time-based target distribution; its threats).
+"""Pop-up targets (MultiUAV2's time-based target distribution) and threats (issue 18 item 7: a
+lethal radius and a kill probability per second of exposure; ../shared/reference/multiuav2.md
+states no threat model, so this is the one here).
 
 Both come from the targets file (:mod:`counter_cli.targets.targetfile`):
 
