@@ -382,3 +382,41 @@ def test_numpy_sensing_hides_a_pop_up_target_as_the_compiled_sensing_does(world,
         runs.append(loop)
     assert {"target_appeared", "designated", "look"} <= {e["type"] for e in runs[0].events}
     same_run(*runs)
+
+
+def test_a_parked_vehicle_in_a_mission_loop_dies_at_the_stated_rate(world, tmp_path):
+    """The loop's own threat stage over 300 seeds: the SUAV held still 50 m (slant) from a
+    threat of 80 m and p = 0.5 per s is destroyed by t with probability 1 - (1 - p)^t (the
+    `destroyed` event at that step, naming the threat); the MAVs stowed aboard go with it."""
+    from counter_cli.mission.stage import prepare
+    from tests.mission.test_loop import mission
+
+    p = 0.5
+    w = _world_with(tmp_path, world, lethal_radius_m=80.0, kill_probability_per_s=p)
+    loop = prepare(mission(tmp_path), w / "city.glb", w / "roads.geojson", None,
+                   w / "targets.geojson", 1, 30.0)
+    suav = loop.agents[0]
+    here = np.array([TARGET["x"] + 30.0, TARGET["y"], 40.0])
+    death = []
+    for seed in range(300):
+        loop.phase[suav.row] = rf.PHASES.index("flying")  # (alive again for this trial)
+        loop.sim.y[suav.row, :3] = here
+        loop._seed, loop._threat_rng = seed, None
+        loop.events.clear()
+        t = math.inf
+        for k in range(1, 101):
+            loop.t = round(0.1 * k, 9)
+            loop._threat_step()
+            if loop.phase[suav.row] != rf.PHASES.index("flying"):
+                e = next(e for e in loop.events if e.get("vehicle") == suav.id)
+                assert (e["type"], e["cause"], e["threat"]) == ("destroyed", "threat", "T01")
+                assert e["t_s"] == loop.t
+                t = loop.t
+                break
+        death.append(t)
+    death_s = np.array(death)
+    for t in (0.5, 1.0, 2.0):
+        want = 1.0 - (1.0 - p) ** t
+        sd = math.sqrt(want * (1.0 - want) / len(death_s))
+        assert abs(float(np.mean(death_s <= t + 1e-9)) - want) < 4.0 * sd, t
+    assert all(loop.phase[a.row] == rf.PHASES.index("crashed") for a in loop.agents[1:])
