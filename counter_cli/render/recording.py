@@ -253,14 +253,11 @@ def _log_threats(rec, rr, run: Run, targets_path: Path, tcol) -> int:
             strips += [_ring(txy[m], radius, 0.5), _ring(txy[m], 0.71 * radius, 0.7 * radius)]
             n += 2
         counts.append(n)
-    if strips:
+    if strips:  # (none when every threat appears after the run's end)
         rec.send_columns("world/threats", indexes=[tcol(times)], columns=[
             *rr.LineStrips3D.columns(strips=np.stack(strips)).partition(counts)])
-    else:  # (every threat appears after the run's end)
-        rec.send_columns("world/threats", indexes=[tcol(times)], columns=[
-            *rr.LineStrips3D.columns(strips=np.zeros((0, 65, 3))).partition(counts)])
-    rec.log("world/threats", rr.LineStrips3D.from_fields(colors=(230, 40, 40), radii=0.6),
-            static=True)
+        rec.log("world/threats", rr.LineStrips3D.from_fields(colors=(230, 40, 40), radii=0.6),
+                static=True)
     kills = rows["kills"]
     if kills:
         pts = []
