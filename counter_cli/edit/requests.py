@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from counter_cli.roads.rules import KINDS, Edit, parse_edit
+from counter_cli.targets.model import OPTIONAL
 
 MAX_EDITS = 10_000
 MAX_TARGETS = 10_000
@@ -33,6 +34,9 @@ class TargetSpec:
         heading_deg: compass heading, degrees.
         road: for a target snapped to a road: its id, the distance along its centreline
             (metres) and whether it faces against the centreline's direction; else None.
+        extra: the optional properties the page keeps as the targets file had them
+            (``appear_s``, ``lethal_radius_m``, ``kill_probability_per_s``; the placement
+            checks them when the targets are saved).
     """
 
     type: str
@@ -40,6 +44,7 @@ class TargetSpec:
     y_m: float
     heading_deg: float
     road: tuple[str, float, bool] | None = None
+    extra: tuple[tuple[str, float], ...] = ()
 
 
 def _object(body: Any, keys: set[str], required: set[str], where: str) -> Mapping[str, Any]:
@@ -97,7 +102,7 @@ def point_body(body: Any, path: Any) -> tuple[float, float, list[Edit]]:
 
 def _target(raw: Any, k: int) -> TargetSpec:
     where = f"target {k}"
-    obj = _object(raw, {"type", "x", "y", "heading_deg", "road"},
+    obj = _object(raw, {"type", "x", "y", "heading_deg", "road", *OPTIONAL},
                   {"type", "x", "y", "heading_deg"}, where)
     road = obj.get("road")
     snapped = None
@@ -116,6 +121,7 @@ def _target(raw: Any, k: int) -> TargetSpec:
         y_m=number(obj["y"], f"{where} y"),
         heading_deg=number(obj["heading_deg"], f"{where} heading_deg"),
         road=snapped,
+        extra=tuple((k, number(obj[k], f"{where} {k}")) for k in OPTIONAL if k in obj),
     )
 
 

@@ -39,6 +39,7 @@ from counter_cli.roads.model import Road, road_geometry
 from counter_cli.roads.rules import Edit, apply_edit, next_free_id
 from counter_cli.roads.stage import edit_roads_many
 from counter_cli.targets.centreline import line_length_m, point_along, wrap_heading_deg
+from counter_cli.targets.model import OPTIONAL
 from counter_cli.targets.placement import place_all, road_centreline_of
 from counter_cli.targets.requests import normalize_placements
 from counter_cli.targets.stage import place_targets
@@ -151,9 +152,11 @@ class EditSession:
             return
         ts, _ = read_targets(self.targets_path)
         for rec in ts.records():
+            # (a pop-up target's or threat's properties ride along, kept as they are)
             self._targets.append({"id": rec["id"], "type": rec["type"], "x": rec["x_m"],
                                   "y": rec["y_m"], "heading_deg": rec["heading_deg"],
-                                  "road": None, "on_road": rec["road"]})
+                                  "road": None, "on_road": rec["road"],
+                                  **{k: rec[k] for k in OPTIONAL if k in rec}})
 
     # -- reading ---------------------------------------------------------------------------
 
@@ -289,11 +292,11 @@ class EditSession:
         for t in targets:
             if t.road is None:
                 out.append({"mode": "explicit", "x": t.x_m, "y": t.y_m,
-                            "heading_deg": t.heading_deg, "type": t.type})
+                            "heading_deg": t.heading_deg, "type": t.type, **dict(t.extra)})
             else:
                 road, along, against = t.road
                 out.append({"mode": "road", "road": road, "along_m": along, "against": against,
-                            "type": t.type})
+                            "type": t.type, **dict(t.extra)})
         return out
 
     def _check_unchanged(self, path: Path, opened_sha: str | None) -> None:

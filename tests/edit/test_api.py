@@ -375,3 +375,24 @@ def test_snap_takes_the_heading_of_the_centreline(client, world):
         dx, dy = seg[min(k, len(seg) - 1)]
         heading = np.degrees(np.arctan2(dx, dy)) % 360.0
         assert res["heading_deg"] == pytest.approx(heading, abs=1e-6)
+
+
+def test_pop_up_and_threat_properties_survive_a_save(client, world):
+    """The page sends back a target's appear_s and threat keys as the file had them (it does
+    not edit them): saved, they are in the targets file; out of range, nothing is saved."""
+    targets = [{"type": "tank", "x": 10.0, "y": -2.0, "heading_deg": 45.0, "appear_s": 60.0,
+                "lethal_radius_m": 150.0, "kill_probability_per_s": 0.1},
+               {"type": "truck", "x": 12.0, "y": -2.0, "heading_deg": 0.0}]
+    status, saved = client.post("/api/save", {"edits": [], "targets": targets})
+    assert status == 200, saved
+    ts, _ = read_targets(world / "targets.geojson")
+    assert ts.appear_s.tolist() == [60.0, 0.0]
+    assert ts.lethal_radius_m.tolist() == [150.0, 0.0]
+    assert ts.kill_probability_per_s.tolist() == [0.1, 0.0]
+    state = saved["state"]["targets"]  # what the page holds again: the keys to send back
+    assert state[0]["appear_s"] == 60.0 and "appear_s" not in state[1]
+    before = sha256_file(world / "targets.geojson")
+    bad = [dict(targets[0], kill_probability_per_s=2.0)]
+    status, body = client.post("/api/save", {"edits": [], "targets": bad})
+    assert status == 400 and "kill_probability_per_s" in body["error"]
+    assert sha256_file(world / "targets.geojson") == before

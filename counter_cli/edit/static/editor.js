@@ -482,8 +482,12 @@
     if (!dirty() || S.busy) return;
     S.busy = true;
     refreshUi();
+    // (a pop-up target's or threat's properties from the file go back as they came)
+    const keep = (t) => Object.fromEntries(
+      ["appear_s", "lethal_radius_m", "kill_probability_per_s"].filter((k) => k in t)
+        .map((k) => [k, t[k]]));
     const targets = targetsDirty() ? S.targets.map((t) => ({ type: t.type, x: t.x, y: t.y,
-      heading_deg: t.heading_deg, road: t.road })) : null;
+      heading_deg: t.heading_deg, road: t.road, ...keep(t) })) : null;
     try {
       const r = await api("POST", "/api/save", { edits: S.edits, targets });
       S.edits = [];
