@@ -94,6 +94,11 @@ def run(
         common.info("envelope (min airspeed / stall, max bank / limit): " + "; ".join(
             f"{vid} {e['min_airspeed_over_stall']:.2f}, {e['max_bank_deg']:.1f}/"
             f"{e['bank_limit_deg']:g} deg" for vid, e in flown))
+    th = summary.get("threats")
+    if th is not None:  # (a targets file with pop-up targets or threats)
+        common.info(f"threats {th['threats']}: {th['vehicles_destroyed']} vehicles destroyed, "
+                    f"{th['removed']} removed by attacks; pop-up targets {th['appeared']} of "
+                    f"{th['pop_up_targets']} appeared")
 
 
 @app.command(

@@ -420,3 +420,18 @@ def test_a_parked_vehicle_in_a_mission_loop_dies_at_the_stated_rate(world, tmp_p
         sd = math.sqrt(want * (1.0 - want) / len(death_s))
         assert abs(float(np.mean(death_s <= t + 1e-9)) - want) < 4.0 * sd, t
     assert all(loop.phase[a.row] == rf.PHASES.index("crashed") for a in loop.agents[1:])
+
+
+def test_mission_run_prints_the_threats_line(world, tmp_path, cli):
+    from tests.mission.test_loop import mission
+
+    w = _world_with(tmp_path, world, lethal_radius_m=5.0, kill_probability_per_s=1.0)
+    r = cli("mission", "run", mission(tmp_path), "--city", w / "city.glb", "--roads",
+            w / "roads.geojson", "--targets", w / "targets.geojson", "-o", tmp_path / "run",
+            "--duration", "5", "--no-recording")
+    assert r.returncode == 0, r.stderr
+    assert "threats 1: 0 vehicles destroyed, 0 removed by attacks" in r.stdout + r.stderr
+    r = cli("mission", "run", mission(tmp_path), "--city", world / "city.glb", "--roads",
+            world / "roads.geojson", "--targets", world / "targets.geojson", "-o",
+            tmp_path / "plain", "--duration", "5", "--no-recording")
+    assert r.returncode == 0 and "threats" not in r.stdout + r.stderr
