@@ -53,6 +53,7 @@ from counter_cli.mission.comms import Comms
 from counter_cli.mission.dubins import heading_vector, path_to_standoff
 from counter_cli.mission.messaging import Messaging
 from counter_cli.mission.mission_file import Mission
+from counter_cli.mission.ownership import Ownership
 from counter_cli.mission.planning import Planning
 from counter_cli.mission.record import SteadyWindMemo, record_row
 from counter_cli.mission.route_guidance import TeamGuidance
@@ -125,7 +126,7 @@ def road_axis(road_geom, xy: np.ndarray, radius_m: float = 40.0):
     return float(np.mod(np.degrees(np.arctan2(u[0], u[1])), 180.0)), foot
 
 
-class MissionLoop(Stepping, Messaging, Planning, Bidding):
+class MissionLoop(Stepping, Messaging, Planning, Bidding, Ownership):
     """One mission run (owns the simulation, the comms and the logs). See the module docs.
 
     Args:
@@ -193,6 +194,7 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding):
         self._build_team()
         self.beliefs = Beliefs([a.id for a in self.agents] + ["ground"], nt)
         self._build_step_tables()
+        self._build_ownership()
         # agent -> target -> (3,) estimate: x, y (ENU m) and the target's heading (deg)
         self.estimate = {a.id: {} for a in self.agents}
         # processor -> target -> {(looker, look number): (value, heading_deg)}

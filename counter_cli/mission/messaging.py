@@ -115,10 +115,19 @@ class Messaging:
                 self._process(a, j)
         elif msg.type == "bid":
             self._auction_bid(msg)
+        elif msg.type == "bids":
+            self._on_bids(msg)
+        elif msg.type == "handover_request":
+            self._on_handover_request(msg)
+        elif msg.type == "handover":
+            self._on_handover(msg)
         elif msg.type == "task":
             a = self._agent(dst)
+            # taken only from its owner (ownership.py): a task its earlier owner sent before a
+            # handover is refused
             if (a is not None and a.task is None and self.phase[a.row] == FLYING
-                    and not a.returning):
+                    and not a.returning
+                    and (a.owner < 0 or self.agents[a.owner].id == msg.src)):
                 j = self._target_of(p["target"])
                 if p.get("estimate") is not None:
                     self._adopt(a.id, j, p["epoch"], self.machine.index(p["state"]),

@@ -37,7 +37,8 @@ class Planning:
         rows = self._planner_rows
         return (self.beliefs.state[rows].tobytes(), self.beliefs.epoch[rows].tobytes(),
                 self.phase.tobytes(), tuple([a.task is None for a in self.agents]),
-                tuple([x for p in self._planners for x in self._heard_of(p)]))
+                tuple([x for p in self._planners for x in self._heard_of(p)]),
+                tuple([len(p.owns) for p in self._planners]))
 
     def _heard_of(self, p: Agent) -> tuple:
         """``(planner id, row, task target, task kind)`` of what ``p`` knows, by row (kept
@@ -86,20 +87,13 @@ class Planning:
             self._auction_step(p, run)
             return False
         def still_busy(k) -> bool:  # a reported task the target still needs
-            return k[2] >= 0 and self.machine.task_for(
-                int(st[k[2]]), self._classified_as_target(k[2])) == k[3]
+            return self._still_busy(k, st)
 
-        busy_targets = {j for j, _ in p.assigned.values()}
-        busy_targets |= {k[2] for k in p.known.values() if still_busy(k)}
-        tasks = []
-        for j in range(len(self.targets)):
-            kind = self.machine.task_for(int(st[j]), self._classified_as_target(j))
-            if kind is None or j in busy_targets or j in p.abandoned:
-                continue
-            tasks.append((j, kind))
+        tasks = self._open_tasks(p, st)
         if not tasks:
             return idle
-        # candidate vehicles as the planner knows them
+        # candidate vehicles as the planner knows them: stowed aboard it, itself, and those
+        # airborne it owns or that plan (ownership.py)
         cands = []
         for v in self.agents:
             if v.row in p.assigned:
@@ -107,7 +101,8 @@ class Planning:
             if self.phase[v.row] == STOWED and v.carrier == p.row:
                 y = self.sim.y[p.row]
                 cands.append((v, y[:2].copy(), float(np.degrees(np.arctan2(y[3], y[4])))))
-            elif self.phase[v.row] == FLYING and (v is p or v.row in p.known):
+            elif self.phase[v.row] == FLYING and (v is p or (v.row in p.known
+                                                             and self._offered(p, v))):
                 if v is p:
                     if v.task is not None:
                         continue
@@ -120,8 +115,8 @@ class Planning:
                         continue
                     cands.append((v, np.asarray(pos)[:2], float(course)))
         tasks = self._not_abandoned(p, tasks)
-        if not cands or not tasks:
-            return idle
+        if not tasks or (not cands and not self._several_owners):
+            return idle  # (with several owners, one with no vehicle free asks for one below)
         eta = np.full((len(cands), len(tasks)), np.inf)
         for i, (v, pos, course) in enumerate(cands):
             for k, (j, kind) in enumerate(tasks):
@@ -132,6 +127,19 @@ class Planning:
                 e = self._eta(pos, course, v.spec, j, est, self._heading_estimate(p, j), kind)
                 if self._battery_reaches(v, e, est):
                     eta[i, k] = e
+        if self._several_owners:
+            # the bids of its own vehicles to the other owners; the tasks another owner's
+            # vehicle bids sooner on are left to it; for those none of its own can take it
+            # asks for a handover (ownership.py)
+            self._share_bids(p, cands, tasks, eta)
+            kept, unserved = self._leave_to_others(p, cands, tasks, eta)
+            self._ask_handover(p, tasks, unserved)
+            if len(kept) < len(tasks) or unserved:
+                idle = False  # bids go stale and requests are repeated: time changes it
+                tasks = [tasks[k] for k in kept]
+                eta = eta[:, kept]
+            if not tasks or not cands:
+                return idle
         if m.assignment != "auction" and not np.isfinite(eta).any():
             return idle  # no candidate can take any task: both solvers assign nothing
         value = np.array([self._task_value(j, kind) for j, kind in tasks])
@@ -162,6 +170,25 @@ class Planning:
             j, kind = tasks[k]
             self._assign(p, v, j, kind, float(eta[i, k]))
         return False
+
+    def _still_busy(self, k: tuple, st: np.ndarray) -> bool:
+        """Whether a reported task ``k`` (a ``known`` entry) is one the target still needs in
+        the belief ``st``."""
+        return k[2] >= 0 and self.machine.task_for(
+            int(st[k[2]]), self._classified_as_target(k[2])) == k[3]
+
+    def _open_tasks(self, p: Agent, st: np.ndarray) -> list[tuple[int, str]]:
+        """``(target, kind)`` of the tasks ``p``'s belief ``st`` shows open: needed, not
+        assigned by ``p``, not reported taken by a vehicle it hears of, not abandoned."""
+        busy_targets = {j for j, _ in p.assigned.values()}
+        busy_targets |= {k[2] for k in p.known.values() if self._still_busy(k, st)}
+        tasks = []
+        for j in range(len(self.targets)):
+            kind = self.machine.task_for(int(st[j]), self._classified_as_target(j))
+            if kind is None or j in busy_targets or j in p.abandoned:
+                continue
+            tasks.append((j, kind))
+        return tasks
 
     def _not_abandoned(self, p: Agent, tasks: list) -> list:
         """The open look tasks of ``p`` some vehicle can still take: a target is abandoned
@@ -214,6 +241,8 @@ class Planning:
     def _assign(self, p: Agent, v: Agent, j: int, kind: str, eta_s: float) -> None:
         if v is not p and v.has("plan"):
             return  # redundant central: that vehicle solves the same problem and flies its part
+        if v is not p and v.owner != p.row:
+            return  # not its own: only the owner tasks a vehicle (ownership.py)
         n_att = p.attempts.get(j, 0) + 1
         if self.m.planning.max_attempts and n_att > self.m.planning.max_attempts:
             p.abandoned.add(j)
