@@ -111,12 +111,15 @@ class Agent:
     # ownership (ownership.py): the row of the planner that may task this vehicle (-1: none);
     # for a planner, the rows it knows it owns, the latest bids heard from vehicles it does
     # not own (row -> (t_sent_s, owner id, {target: eta_s})), when it last asked for a
-    # vehicle for each target, and the vehicles it handed over (row -> receiver row)
+    # vehicle for each target, the vehicles it handed over (row -> receiver row), and since
+    # when its own vehicles have bid on each target without a break
     owner: int = -1
     owns: set[int] = field(default_factory=set)
     bids_heard: dict[int, tuple[float, str, dict[int, float]]] = field(default_factory=dict)
     handover_asked: dict[int, float] = field(default_factory=dict)
     handed: dict[int, int] = field(default_factory=dict)
+    # target -> (first, latest) time its own vehicles bid on it, s
+    bids_out: dict[int, tuple[float, float]] = field(default_factory=dict)
     returning: bool = False  # flying to the recovery point (takes no tasks)
     t_landed_s: float | None = None  # when it was recovered (its battery stops draining)
 

@@ -18,19 +18,23 @@ each vehicle it does not own. When it plans, an open task is left to another own
 (:func:`leave_to_other`) when a fresh bid (sent at most ``BID_FRESH_REPLANS`` re-plan periods
 ago) of a vehicle of another owner, not known to be busy, arrives sooner than every free
 vehicle of its own: ``(eta_s, vehicle id)`` smaller. Both planners apply the same rule to
-the same bids, so each task goes to one owner once the bids have arrived.
+the same bids, so each task goes to one owner once the bids have arrived; so that they have,
+a planner assigns a task to its own vehicles only once they have bid on it for ``replan_s``
+without a break (the others' bids of their next planning step have come by then; a task
+first bid on now waits one planning period).
 
 **Handover.** A planner with an open task that none of its own vehicles can take (each is
 busy, has no pass left on it, or has not the battery) and that no other owner's bid claims
-asks the other flying planners for one (``handover_request {target, kind, estimate}``, again
-at most every ``task_timeout_s``). A planner that receives it hands over
-(:func:`handover_choice`) its airborne vehicle nearest the target's estimate that is free in
-its picture, able to take the task, and not needed for any open task of its own: the vehicle's
-owner becomes the asking planner at once (a ``handover`` event: ``vehicle``, ``target``,
-``by``, ``to``), and a ``handover`` message ``{vehicle, target}`` tells the asking planner,
-which plans the vehicle once it arrives. A repeated request makes the giver send the
-``handover`` message of what it already handed to that planner again (a lost one is made
-good). A vehicle stowed aboard a carrier is not handed over.
+asks the other flying planners for one (``handover_request {target, kind, estimate, owns}``,
+``owns`` the vehicles it knows it owns; again every ``task_timeout_s`` while it lasts). A
+planner that receives it hands over (:func:`handover_choice`) its airborne vehicle nearest
+the target's estimate that is free in its picture, able to take the task, and not needed for
+any open task of its own: the vehicle's owner becomes the asking planner at once (a
+``handover`` event: ``vehicle``, ``target``, ``by``, ``to``), and a ``handover`` message
+``{vehicle, target}`` tells the asking planner, which plans the vehicle once it arrives. A
+request whose ``owns`` lacks a vehicle the giver handed to the asker makes it send that
+``handover`` message again (a lost one is made good). A vehicle stowed aboard a carrier is not
+handed over.
 
 A mixin of :class:`counter_cli.mission.loop.MissionLoop`, working on its state.
 """
@@ -163,22 +167,35 @@ class Ownership:
 
     def _leave_to_others(self: Any, p: Agent, cands: list, tasks: list,
                          eta: np.ndarray) -> tuple[list[int], list[int]]:
-        """``(kept, unserved)`` column indices of ``p``'s tasks: those it solves for (not
-        left to another owner's sooner bid), and among them those none of its own vehicles
-        can take (it asks for a handover)."""
+        """``(kept, unserved)``: the column indices of ``p``'s tasks it solves for
+        now (not left to another owner's sooner bid, and bid on by its own vehicles for at
+        least ``replan_s``: the others' bids have had a planning period to arrive), those
+        among them none of its own vehicles can take (it asks for a handover)."""
         kept, unserved = [], []
+        wait_s = self.m.planning.replan_s
         own_rows = [i for i, c in enumerate(cands) if c[0].row in p.owns or c[0] is p]
+        bid_on = set()
         for k, (j, _kind) in enumerate(tasks):
             best = None
             for i in own_rows:
                 if np.isfinite(eta[i, k]):
                     cand = (float(eta[i, k]), cands[i][0].id)
                     best = cand if best is None or cand < best else best
+            if best is not None:
+                bid_on.add(j)
+                t0, t_last = p.bids_out.get(j, (self.t, self.t))
+                if self.t - t_last > BID_FRESH_REPLANS * wait_s:
+                    t0 = self.t  # (a break in its planning: announced afresh)
+                p.bids_out[j] = (t0, self.t)
             if leave_to_other(best, self._others_bids(p, j)):
                 continue
+            if best is not None and self.t - t0 < wait_s - 1e-9:
+                continue  # announced: assigned once the others' bids could have come
             kept.append(k)
             if best is None:
                 unserved.append(k)
+        for j in [j for j in p.bids_out if j not in bid_on]:
+            del p.bids_out[j]  # no bid of its own on it any more: announced afresh next time
         return kept, unserved
 
     def _ask_handover(self: Any, p: Agent, tasks: list, unserved: list[int]) -> None:
@@ -196,7 +213,8 @@ class Ownership:
             est = self._target_estimate(p, j)
             self.comms.send_many(self.t, p.id, dsts, "handover_request",
                                  {"target": self.targets.ids[j], "kind": kind,
-                                  "estimate": [round(float(x), 3) for x in est]},
+                                  "estimate": [round(float(x), 3) for x in est],
+                                  "owns": self.owned_by(p.id)},
                                  share_payload=True)
 
     def _on_handover_request(self: Any, msg) -> None:
@@ -209,10 +227,11 @@ class Ownership:
         pl = msg.payload
         j = self._target_of(pl["target"])
         kind = str(pl["kind"])
+        owns = set(pl.get("owns", []))
         for row, to in sorted(q.handed.items()):
-            if to == p.row and self.agents[row].owner == p.row:
-                self.send(q, p.id, "handover", {"vehicle": self.agents[row].id,
-                                                "target": pl["target"]})
+            v = self.agents[row]
+            if to == p.row and v.owner == p.row and v.id not in owns:  # (its message lost)
+                self.send(q, p.id, "handover", {"vehicle": v.id, "target": pl["target"]})
         open_tasks = self._open_tasks(q, self.beliefs.of(q.id))
         est = np.asarray(pl["estimate"], float)
         free = []
@@ -241,8 +260,7 @@ class Ownership:
         owns it)."""
         p = self._agent(msg.dst)
         v = self._agent(msg.payload["vehicle"])
-        if p is None or v is None or v.owner != p.row:
+        if p is None or v is None or v.owner != p.row or v.row in p.owns:
             return
         p.owns.add(v.row)
         p.bids_heard.pop(v.row, None)
-        p.handover_asked.pop(self._target_of(msg.payload["target"]), None)

@@ -1,0 +1,227 @@
+"""Ownership of vehicles among several planners (#18.3): a vehicle is tasked only by its
+owner; owners share their vehicles' bids over the comms and hand a vehicle over on request."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from counter_cli.mission.ownership import handover_choice, leave_to_other
+from tests.conftest import ROOT
+from tests.mission.test_loop import TARGET, mission
+from tests.mission_world import build_world
+
+BUSY_ENDS = {"task_complete", "look_plan_failed", "task_yielded", "recovered", "crashed",
+             "battery_out", "expended"}
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory) -> Path:
+    return build_world(tmp_path_factory.mktemp("world"), [TARGET])
+
+
+def two_carriers(tmp: Path, mavs_each: int = 1, **edits: str) -> Path:
+    """The test world's counter mission (one target under the search strips) with two SUAVs
+    carrying ``mavs_each`` MAVs each and a link between the SUAVs."""
+    m = mission(tmp, mavs=2 * mavs_each, **edits)
+    text = m.read_text()
+    text, k = re.subn(r"\ncount = 1\nroles = \[\"search\"", '\ncount = 2\nroles = ["search"',
+                      text)
+    text = text.replace("stowed_count = 4", f"stowed_count = {mavs_each}")
+    text = text.replace('"mav-suav"', '"suav-suav" = { range_m = 10000.0, latency_s = 0.2 }\n'
+                                      '"mav-suav"')
+    assert k == 1
+    m.write_text(text)
+    return m
+
+
+def owners_through(events: list[dict]) -> list[tuple[dict, str | None, object]]:
+    """Each ``assigned`` event with the owner of its vehicle then (the carrier that released
+    it, until a ``handover``) and the task the vehicle was busy with (None: free)."""
+    owner: dict[str, str] = {}
+    for e in events:  # (a stowed MAV's assignment comes just before its release)
+        if e["type"] == "released":
+            owner.setdefault(e["vehicle"], e["by"])
+    busy: dict[str, object] = {}
+    out = []
+    for e in events:
+        t, v = e["type"], e.get("vehicle")
+        if t == "handover":
+            owner[v] = e["to"]
+        elif t == "assigned":
+            out.append((e, owner.get(v), busy.get(v)))
+        elif t == "task_started":
+            busy[v] = e["target"]
+        elif t in BUSY_ENDS:
+            busy[v] = None
+    return out
+
+
+# --- the rules, by hand ---------------------------------------------------------------------
+def test_a_task_is_left_to_another_owner_only_for_a_sooner_bid():
+    assert not leave_to_other((30.0, "MAV-1"), [])
+    assert not leave_to_other(None, [])  # nobody bids: kept (the planner asks for a vehicle)
+    assert leave_to_other(None, [(500.0, "MAV-4")])  # none of its own can take it
+    assert leave_to_other((30.0, "MAV-1"), [(40.0, "MAV-5"), (29.9, "MAV-4")])
+    assert not leave_to_other((30.0, "MAV-1"), [(30.1, "MAV-4"), (45.0, "MAV-5")])
+
+
+def test_two_owners_holding_the_same_bids_leave_a_task_to_exactly_one():
+    for a, b in [((30.0, "MAV-1"), (30.0, "MAV-4")), ((31.0, "MAV-1"), (30.0, "MAV-4")),
+                 ((29.0, "MAV-4"), (30.0, "MAV-1"))]:
+        assert leave_to_other(a, [b]) != leave_to_other(b, [a])
+    # an equal ETA goes to the smaller id
+    assert not leave_to_other((30.0, "MAV-1"), [(30.0, "MAV-4")])
+
+
+def test_the_nearest_spare_vehicle_is_handed_over_never_a_needed_one():
+    assert handover_choice([]) is None
+    assert handover_choice([("MAV-1", 100.0, True)]) is None
+    assert handover_choice([("MAV-1", 100.0, True), ("MAV-2", 900.0, False),
+                            ("MAV-3", 400.0, False)]) == "MAV-3"
+    assert handover_choice([("MAV-3", 400.0, False), ("MAV-2", 400.0, False)]) == "MAV-2"
+
+
+# --- the rule in the loop -------------------------------------------------------------------
+def test_with_one_carrier_it_owns_every_mav_and_the_munitions_own_themselves(world, tmp_path):
+    from counter_cli.mission.stage import prepare
+
+    loop = prepare(mission(tmp_path, mavs=4), world / "city.glb", world / "roads.geojson",
+                   None, world / "targets.geojson", 1, 10.0)
+    mavs = [f"MAV-{k}" for k in range(1, 5)]
+    assert [loop.owner_of(v) for v in mavs] == ["SUAV-1"] * 4
+    assert loop.owned_by("SUAV-1") == mavs and loop.owner_of("SUAV-1") == "SUAV-1"
+    assert loop.may_task("SUAV-1", "MAV-3")
+    wide = prepare(ROOT / "assets/missions/wide_area_search.toml", world / "city.glb",
+                   world / "roads.geojson", None, world / "targets.geojson", 1, 10.0)
+    ids = [a.id for a in wide.agents]
+    assert [wide.owner_of(v) for v in ids] == ids and wide.owned_by(ids[0]) == []
+    assert not wide.may_task(ids[0], ids[1])
+    with pytest.raises(KeyError):
+        loop.owner_of("MAV-9")
+
+
+def test_each_carrier_owns_the_mavs_it_carries(world, tmp_path):
+    from counter_cli.mission.stage import prepare
+
+    loop = prepare(two_carriers(tmp_path, mavs_each=2), world / "city.glb",
+                   world / "roads.geojson", None, world / "targets.geojson", 1, 10.0)
+    assert loop.owned_by("SUAV-1") == ["MAV-1", "MAV-2"]
+    assert loop.owned_by("SUAV-2") == ["MAV-3", "MAV-4"]
+    assert not loop.may_task("SUAV-2", "MAV-1") and loop.may_task("SUAV-2", "MAV-4")
+
+
+def test_a_free_mav_is_handed_over_on_request_and_then_refuses_its_old_owner(world, tmp_path):
+    """Two carriers with one MAV each: once the target is identified the MAV that flew it is
+    free; the other carrier asks its owner for a vehicle (a ``handover_request`` message): the
+    owner hands the MAV over (event, message), the asker plans it once the message arrives,
+    and a task the old owner sends afterwards is refused."""
+    from counter_cli.mission.stage import prepare
+
+    loop = prepare(two_carriers(tmp_path), world / "city.glb", world / "roads.geojson", None,
+                   world / "targets.geojson", 1, 300.0)
+    done = None
+    for _ in range(2500):
+        loop.step()
+        done = next((e for e in loop.events if e["type"] == "task_complete"), None)
+        if done is not None:
+            break
+    assert done is not None, "the target was not identified"
+    mav = done["vehicle"]
+    giver = loop.owner_of(mav)
+    asker = "SUAV-2" if giver == "SUAV-1" else "SUAV-1"
+    for _ in range(30):  # its status (free) reaches its owner
+        loop.step()
+    assert loop.owned_by(asker) == [] or mav not in loop.owned_by(asker)
+    loop.comms.send(loop.t, asker, giver, "handover_request",
+                    {"target": "T01", "kind": "identify", "estimate": [TARGET["x"],
+                                                                       TARGET["y"]]})
+    t_asked = loop.t
+    for _ in range(10):
+        loop.step()
+    hand = [e for e in loop.events if e["type"] == "handover"]
+    assert len(hand) == 1 and hand[0]["vehicle"] == mav
+    assert hand[0]["by"] == giver and hand[0]["to"] == asker and hand[0]["t_s"] > t_asked
+    assert loop.owner_of(mav) == asker and not loop.may_task(giver, mav)
+    assert mav not in loop.owned_by(giver) and mav in loop.owned_by(asker)
+    sent = [m for m in loop.comms.log if m.type == "handover"]
+    assert [(m.src, m.dst, m.payload["vehicle"]) for m in sent] == [(giver, asker, mav)]
+    # a task from the old owner is refused
+    n_started = sum(1 for e in loop.events if e["type"] == "task_started")
+    loop.comms.send(loop.t, giver, mav, "task", {"target": "T01", "kind": "identify",
+                                                 "epoch": 0, "state": "detected"})
+    for _ in range(10):
+        loop.step()
+    assert sum(1 for e in loop.events if e["type"] == "task_started") == n_started
+    # every assignment of the run was its owner's
+    assert all(by_owner == e["by"] for e, by_owner, _b in owners_through(loop.events))
+
+
+def test_carriers_send_their_mavs_bids_to_each_other(world, tmp_path):
+    from counter_cli.mission.stage import prepare
+
+    loop = prepare(two_carriers(tmp_path, mavs_each=2), world / "city.glb",
+                   world / "roads.geojson", None, world / "targets.geojson", 1, 60.0)
+    loop.run()
+    bids = [m for m in loop.comms.log if m.type == "bids"]
+    assert bids
+    for m in bids:
+        owner = m.payload["owner"]
+        assert m.dst != owner and m.dst.startswith("SUAV")
+        assert loop.owner_of(m.payload["vehicle"]) == owner  # (no handover in this run)
+        assert m.src in (m.payload["vehicle"], owner)  # the MAV, or its carrier for it
+        assert all(t == "T01" and e > 0.0 for t, e in m.payload["bids"])
+    assert all(by_owner == e["by"] for e, by_owner, _b in owners_through(loop.events))
+    # both carriers know the target (the designation goes to both) and both have MAVs
+    # aboard, but the bids give it to one: never two MAVs on it at once
+    assert {m.dst for m in bids} == {"SUAV-1", "SUAV-2"}
+    assert max(doubled(loop.events).values(), default=0) == 0
+    assert any(e["type"] == "task_started" for e in loop.events)
+
+
+def doubled(events: list[dict]) -> dict[str, int]:
+    """Per target, how often a MAV started a task on it while another was busy with it."""
+    busy: dict[str, object] = {}
+    out: dict[str, int] = {}
+    for e in events:
+        if e["type"] == "task_started":
+            if any(j == e["target"] for v, j in busy.items() if v != e["vehicle"]):
+                out[e["target"]] = out.get(e["target"], 0) + 1
+            busy[e["vehicle"]] = e["target"]
+        elif e["type"] in BUSY_ENDS:
+            busy[e["vehicle"]] = None
+    return out
+
+
+# --- the demo -------------------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2])
+def test_two_carriers_over_the_demo_never_fight_over_a_mav(tmp_path_factory, seed):
+    """assets/missions/two_carriers.toml over the demo world (pipelines/demo.toml), 600 s:
+    every assignment is made by the vehicle's owner (none of a busy MAV by another planner),
+    and every target detected is attempted (a MAV was tasked with it) or identified."""
+    from counter_cli.mission.stage import prepare
+    from counter_cli.pipeline import run_pipeline
+
+    d = tmp_path_factory.getbasetemp() / "demo_world"
+    if not (d / "targets.geojson").exists():
+        d.mkdir(exist_ok=True)
+        for stage in ("city", "roads", "wind", "targets"):
+            run_pipeline(ROOT / "pipelines" / "demo.toml", d, only=stage)
+    loop = prepare(ROOT / "assets/missions/two_carriers.toml", d / "city.glb",
+                   d / "roads.geojson", d / "wind.nc", d / "targets.geojson", seed, None,
+                   ambient_wind=True)
+    loop.run()
+    ev = loop.events
+    checked = owners_through(ev)
+    assert checked
+    wrong = [(e["t_s"], e["vehicle"], e["by"], owner, busy) for e, owner, busy in checked
+             if e["by"] != owner]
+    assert wrong == []
+    designated = {e["target"] for e in ev if e["type"] == "designated"}
+    attempted = {e["target"] for e in ev if e["type"] in ("task_started", "identified")}
+    assert designated and designated <= attempted
+    assert {e["by"] for e in ev if e["type"] == "released"} == {"SUAV-1", "SUAV-2"}
+    assert sum(1 for m in loop.comms.log if m.type == "bids") > 0
