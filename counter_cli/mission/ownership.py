@@ -17,8 +17,9 @@ is airborne, from its carrier when it is stowed aboard). A planner keeps the lat
 each vehicle it does not own. When it plans, an open task is left to another owner
 (:func:`leave_to_other`) when a fresh bid (sent at most ``BID_FRESH_REPLANS`` re-plan periods
 ago) of a vehicle of another owner, not known to be busy, arrives sooner than every free
-vehicle of its own: ``(eta_s, vehicle id)`` smaller. Both planners apply the same rule to
-the same bids, so each task goes to one owner once the bids have arrived; so that they have,
+vehicle of its own: by more than ``BID_TIE_S``, or within it when its id sorts first. Both
+planners apply the same rule to the same bids, so each task goes to one owner once the bids
+have arrived; so that they have,
 a planner assigns a task to its own vehicles only once they have bid on it for ``replan_s``
 without a break (the others' bids of their next planning step have come by then; a task
 first bid on now waits one planning period).
@@ -50,19 +51,28 @@ from counter_cli.mission.runfiles import PHASES
 
 STOWED, FLYING = PHASES.index("stowed"), PHASES.index("flying")
 BID_FRESH_REPLANS = 2.5  # a heard bid counts for this many re-plan periods after it was sent
+BID_TIE_S = 3.0  # s: bids of two owners this close in time of arrival are a tie (leave_to_other)
 
 
-def leave_to_other(own: tuple[float, str] | None,
-                   others: list[tuple[float, str]]) -> bool:
-    """Whether a planner leaves a task to another owner: some other owner's vehicle bids
-    sooner than the planner's own best. ``own``: ``(eta_s, vehicle id)`` of the planner's best
-    free vehicle for the task (None: none of its own can take it); ``others``: the fresh bids
-    ``(eta_s, vehicle id)`` of other owners' free vehicles on it. Ties of the ETA go to the
-    smaller vehicle id, so two planners holding the same bids leave each task to the same
-    one."""
+def leave_to_other(own: tuple[float, str] | None, others: list[tuple[float, str]],
+                   tie_s: float = BID_TIE_S) -> bool:
+    """Whether a planner leaves a task to another owner. ``own``: ``(eta_s, vehicle id)`` of
+    the planner's best free vehicle for the task (None: none of its own can take it);
+    ``others``: the fresh bids ``(eta_s, vehicle id)`` of other owners' free vehicles on it,
+    of which the best (smallest) is compared. It is left when that bid is sooner by more than
+    ``tie_s``, or within ``tie_s`` when its vehicle's id sorts before the planner's own. (The
+    ETAs drift as the vehicles fly between one planner's bids and the other's, by up to about
+    1.5 s per second for a MAV aboard a carrier flying away: within the tie the ids decide, so
+    two planners holding each other's bids of a moment ago leave a task to the same one.)"""
     if not others:
         return False
-    return own is None or min(others) < own
+    if own is None:
+        return True
+    eta_o, id_o = min(others)
+    eta_p, id_p = own
+    if abs(eta_o - eta_p) <= tie_s:
+        return id_o < id_p
+    return eta_o < eta_p
 
 
 def handover_choice(free: list[tuple[str, float, bool]]) -> str | None:

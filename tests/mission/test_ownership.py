@@ -64,16 +64,22 @@ def test_a_task_is_left_to_another_owner_only_for_a_sooner_bid():
     assert not leave_to_other((30.0, "MAV-1"), [])
     assert not leave_to_other(None, [])  # nobody bids: kept (the planner asks for a vehicle)
     assert leave_to_other(None, [(500.0, "MAV-4")])  # none of its own can take it
-    assert leave_to_other((30.0, "MAV-1"), [(40.0, "MAV-5"), (29.9, "MAV-4")])
-    assert not leave_to_other((30.0, "MAV-1"), [(30.1, "MAV-4"), (45.0, "MAV-5")])
+    assert leave_to_other((30.0, "MAV-4"), [(40.0, "MAV-5"), (26.9, "MAV-6")])
+    assert not leave_to_other((30.0, "MAV-4"), [(33.1, "MAV-2"), (45.0, "MAV-1")])
+    # within the tie (3 s) the id that sorts first has it, whichever is sooner
+    assert not leave_to_other((30.0, "MAV-1"), [(27.5, "MAV-4")])
+    assert leave_to_other((27.5, "MAV-4"), [(30.0, "MAV-1")])
+    assert leave_to_other((30.0, "MAV-1"), [(28.5, "MAV-4")], tie_s=1.0)
 
 
-def test_two_owners_holding_the_same_bids_leave_a_task_to_exactly_one():
-    for a, b in [((30.0, "MAV-1"), (30.0, "MAV-4")), ((31.0, "MAV-1"), (30.0, "MAV-4")),
-                 ((29.0, "MAV-4"), (30.0, "MAV-1"))]:
-        assert leave_to_other(a, [b]) != leave_to_other(b, [a])
-    # an equal ETA goes to the smaller id
-    assert not leave_to_other((30.0, "MAV-1"), [(30.0, "MAV-4")])
+def test_two_owners_holding_each_others_bids_leave_a_task_to_exactly_one():
+    """Each holds its own ETA of now and the other's of a moment ago: within the tie the
+    decisions agree even when the ETAs crossed in between."""
+    for mine, heard_by_other, other, heard_by_me in [
+            ((30.0, "MAV-1"), (30.0, "MAV-1"), (30.0, "MAV-4"), (30.0, "MAV-4")),
+            ((38.97, "MAV-2"), (38.74, "MAV-2"), (38.29, "MAV-5"), (39.01, "MAV-5")),
+            ((20.0, "MAV-4"), (21.0, "MAV-4"), (35.0, "MAV-1"), (34.0, "MAV-1"))]:
+        assert leave_to_other(mine, [heard_by_me]) != leave_to_other(other, [heard_by_other])
 
 
 def test_the_nearest_spare_vehicle_is_handed_over_never_a_needed_one():
@@ -193,6 +199,29 @@ def doubled(events: list[dict]) -> dict[str, int]:
         elif e["type"] in BUSY_ENDS:
             busy[e["vehicle"]] = None
     return out
+
+
+def test_the_quiet_step_core_gives_the_python_run_of_two_carriers(tmp_path):
+    """Bids, handover requests and handovers stop the compiled core like any message: the
+    run is the Python step's, bit for bit (three targets, two MAVs a carrier)."""
+    from counter_cli.mission.stage import prepare
+    from tests.mission.test_compiled_step import TARGETS, same_run
+
+    w = build_world(tmp_path / "world", TARGETS)
+    m = two_carriers(tmp_path, mavs_each=2)
+    runs = []
+    for core in (True, False):
+        loop = prepare(m, w / "city.glb", w / "roads.geojson", None, w / "targets.geojson", 2,
+                       150.0)
+        assert loop._core is not None
+        if not core:
+            loop._core = None
+        loop.run()
+        runs.append(loop)
+    same_run(*runs)
+    types = {msg.type for msg in runs[0].comms.log}
+    assert "bids" in types and {"SUAV-1", "SUAV-2"} == {
+        e["by"] for e in runs[0].events if e["type"] == "released"}
 
 
 # --- the demo -------------------------------------------------------------------------------
