@@ -226,11 +226,13 @@ def test_the_quiet_step_core_gives_the_python_run_of_two_carriers(tmp_path):
 
 # --- the demo -------------------------------------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("seed", range(1, 7))
 def test_two_carriers_over_the_demo_never_fight_over_a_mav(tmp_path_factory, seed):
-    """assets/missions/two_carriers.toml over the demo world (pipelines/demo.toml), 600 s:
-    every assignment is made by the vehicle's owner (none of a busy MAV by another planner),
-    and every target detected is attempted (a MAV was tasked with it) or identified."""
+    """assets/missions/two_carriers.toml over the demo world (pipelines/demo.toml), 600 s,
+    seeds 1-6: every assignment is made by the vehicle's owner (none of a busy MAV by another
+    planner), every target detected is attempted (a MAV was tasked with it) or identified,
+    and no two MAVs work on one target at once. (Before ownership, 5-8 assignments of a busy
+    MAV by the other carrier per run.)"""
     from counter_cli.mission.stage import prepare
     from counter_cli.pipeline import run_pipeline
 
@@ -254,3 +256,4 @@ def test_two_carriers_over_the_demo_never_fight_over_a_mav(tmp_path_factory, see
     assert designated and designated <= attempted
     assert {e["by"] for e in ev if e["type"] == "released"} == {"SUAV-1", "SUAV-2"}
     assert sum(1 for m in loop.comms.log if m.type == "bids") > 0
+    assert doubled(ev) == {}
