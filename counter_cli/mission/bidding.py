@@ -12,8 +12,12 @@ and on events), the bids not received are lost, and the next round opens. When e
 candidate holds a task or its "continue searching" option, or after ``auction_max_rounds``
 rounds, the auction closes (``auction_closed`` event) and the planner makes the assignments
 that still stand (the vehicle still free as far as the planner knows, the target still
-needing that task). With ``auction_round_s = 0`` (the default) the whole auction runs inside one
-planning step, as before (:meth:`.planning.Planning._plan_as`).
+needing that task, and, with several owners, no other owner's vehicle reported on it or
+bidding sooner on it:
+the planner's own vehicles' frozen bids go to the other owners at each of its planning
+steps while the rounds go on, :mod:`.ownership`). With ``auction_round_s = 0`` (the
+default) the whole auction runs inside one planning step, as before
+(:meth:`.planning.Planning._plan_as`).
 
 A mixin of :class:`counter_cli.mission.loop.MissionLoop`, working on its state.
 """
@@ -27,6 +31,7 @@ import numpy as np
 
 from counter_cli.mission import assignment as asg
 from counter_cli.mission.agents import Agent
+from counter_cli.mission.ownership import leave_to_other
 from counter_cli.mission.runfiles import PHASES
 
 STOWED, FLYING = PHASES.index("stowed"), PHASES.index("flying")
@@ -107,6 +112,9 @@ class Bidding:
         self.event("auction_closed", p.id, rounds=res.rounds, bids_sent=res.bids_sent,
                    bids_lost=res.bids_lost, converged=res.converged)
         st = self.beliefs.of(p.id)
+        # with several owners, a target another owner's vehicle reported taking meanwhile
+        taken = ({kn[2] for row, kn in p.known.items() if row not in p.owns
+                  and self._still_busy(kn, st)} if self._several_owners else set())
         for i, k in enumerate(res.assign.tolist()):
             if k < 0:
                 continue
@@ -122,4 +130,7 @@ class Bidding:
                 continue  # it reported a task meanwhile
             if self.machine.task_for(int(st[j]), self._classified_as_target(j)) != kind:
                 continue
+            if self._several_owners and (j in taken or leave_to_other(
+                    (float(run.eta_s[i, k]), v.id), self._others_bids(p, j))):
+                continue  # another owner's vehicle took it or bid sooner meanwhile
             self._assign(p, v, j, kind, float(run.eta_s[i, k]))

@@ -22,7 +22,10 @@ planners apply the same rule to the same bids, so each task goes to one owner on
 have arrived; so that they have,
 a planner assigns a task to its own vehicles only once they have bid on it for ``replan_s``
 without a break (the others' bids of their next planning step have come by then; a task
-first bid on now waits one planning period).
+first bid on now waits one planning period). Auction rounds over the radio (bidding.py) need
+no such wait: the rounds take that long, the planner's frozen bids go out at each of its
+planning steps meanwhile, and the assignments are checked against the others' bids when the
+auction closes.
 
 **Handover.** A planner with an open task that none of its own vehicles can take (each is
 busy, has no pass left on it, or has not the battery) and that no other owner's bid claims
@@ -182,7 +185,11 @@ class Ownership:
         least ``replan_s``: the others' bids have had a planning period to arrive), those
         among them none of its own vehicles can take (it asks for a handover)."""
         kept, unserved = [], []
-        wait_s = self.m.planning.replan_s
+        pl = self.m.planning
+        # (an auction over the radio is that wait itself: its rounds last a planning period
+        # or more, and it checks the others' bids when it closes, bidding.py)
+        rounds = self.m.assignment == "auction" and pl.auction_round_s > 0.0
+        wait_s = 0.0 if rounds else pl.replan_s
         own_rows = [i for i, c in enumerate(cands) if c[0].row in p.owns or c[0] is p]
         bid_on = set()
         for k, (j, _kind) in enumerate(tasks):
@@ -194,7 +201,7 @@ class Ownership:
             if best is not None:
                 bid_on.add(j)
                 t0, t_last = p.bids_out.get(j, (self.t, self.t))
-                if self.t - t_last > BID_FRESH_REPLANS * wait_s:
+                if self.t - t_last > BID_FRESH_REPLANS * pl.replan_s:
                     t0 = self.t  # (a break in its planning: announced afresh)
                 p.bids_out[j] = (t0, self.t)
             if leave_to_other(best, self._others_bids(p, j)):

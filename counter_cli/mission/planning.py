@@ -84,6 +84,9 @@ class Planning:
                 idle = False  # released once it times out: time alone changes the plan
         run = self._auctions.get(p.id)
         if run is not None:  # its auction's rounds go on over the radio (bidding.py)
+            if self._several_owners:  # its vehicles' bids, as frozen, to the other owners
+                self._share_bids(p, [(v, None, None) for v in run.vehicles], run.tasks,
+                                 run.eta_s)
             self._auction_step(p, run)
             return False
         def still_busy(k) -> bool:  # a reported task the target still needs
