@@ -38,7 +38,8 @@ any open task of its own: the vehicle's owner becomes the asking planner at once
 ``{vehicle, target}`` tells the asking planner, which plans the vehicle once it arrives. A
 request whose ``owns`` lacks a vehicle the giver handed to the asker makes it send that
 ``handover`` message again (a lost one is made good). A vehicle stowed aboard a carrier is not
-handed over.
+handed over. When a carrier ends (crashed, landed, out of fuel), its airborne vehicles go to
+the first flying planner (:meth:`Ownership._adopt_orphans`).
 
 A mixin of :class:`counter_cli.mission.loop.MissionLoop`, working on its state.
 """
@@ -271,6 +272,27 @@ class Ownership:
         q.handed[v.row] = p.row
         self.event("handover", v.id, j, by=q.id, to=p.id)
         self.send(q, p.id, "handover", {"vehicle": v.id, "target": pl["target"]})
+
+    def _adopt_orphans(self: Any) -> None:
+        """The airborne vehicles of a planner that has ended (crashed, landed, out of fuel) go
+        to the first flying planner, with a ``handover`` event (``reason``: "owner ended"):
+        the loss of a carrier is noticed, not negotiated, so no message."""
+        alive = [q for q in self._planners if self.phase[q.row] == FLYING]
+        if not alive:
+            return
+        for p in self._planners:
+            if self.phase[p.row] == FLYING or not p.owns:
+                continue
+            for row in sorted(p.owns):
+                v = self.agents[row]
+                if self.phase[row] != FLYING:
+                    continue
+                q = alive[0]
+                v.owner = q.row
+                p.owns.discard(row)
+                q.owns.add(row)
+                q.bids_heard.pop(row, None)
+                self.event("handover", v.id, None, by=p.id, to=q.id, reason="owner ended")
 
     def _on_handover(self: Any, msg) -> None:
         """A ``handover`` arrived: the receiver plans the vehicle from now on (if it still

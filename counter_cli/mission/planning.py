@@ -55,6 +55,8 @@ class Planning:
         return out
 
     def _plan(self) -> None:
+        if self._several_owners:
+            self._adopt_orphans()  # the vehicles of a carrier that has ended (ownership.py)
         idle = True
         for p in self.agents:
             if p.has("plan") and self.phase[p.row] == FLYING:

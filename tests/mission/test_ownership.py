@@ -165,6 +165,36 @@ def test_a_free_mav_is_handed_over_on_request_and_then_refuses_its_old_owner(wor
     assert all(by_owner == e["by"] for e, by_owner, _b in owners_through(loop.events))
 
 
+def test_the_mavs_of_a_carrier_that_ends_go_to_the_other(world, tmp_path):
+    """A carrier ends (here ended by hand, as a crash or a threat would) with its MAV
+    airborne: the MAV's owner becomes the other carrier at its next plan (a ``handover``
+    event with reason "owner ended"), which may task it from then on."""
+    from counter_cli.mission.runfiles import PHASES
+    from counter_cli.mission.stage import prepare
+
+    loop = prepare(two_carriers(tmp_path), world / "city.glb", world / "roads.geojson", None,
+                   world / "targets.geojson", 1, 300.0)
+    released = None
+    for _ in range(600):
+        loop.step()
+        released = next((e for e in loop.events if e["type"] == "released"), None)
+        if released is not None:
+            break
+    assert released is not None
+    mav, lost = released["vehicle"], released["by"]
+    other = "SUAV-2" if lost == "SUAV-1" else "SUAV-1"
+    carrier = next(a for a in loop.agents if a.id == lost)
+    loop._end(carrier, PHASES.index("crashed"), "crashed", cause="test")
+    for _ in range(20):
+        loop.step()
+    assert loop.owner_of(mav) == other and mav in loop.owned_by(other)
+    assert loop.owned_by(lost) == []
+    hand = [e for e in loop.events if e["type"] == "handover"]
+    assert [(e["vehicle"], e["by"], e["to"], e["reason"]) for e in hand] == [
+        (mav, lost, other, "owner ended")]
+    assert "target" not in hand[0]
+
+
 def test_carriers_send_their_mavs_bids_to_each_other(world, tmp_path):
     from counter_cli.mission.stage import prepare
 
@@ -222,6 +252,30 @@ def test_the_quiet_step_core_gives_the_python_run_of_two_carriers(tmp_path):
     types = {msg.type for msg in runs[0].comms.log}
     assert "bids" in types and {"SUAV-1", "SUAV-2"} == {
         e["by"] for e in runs[0].events if e["type"] == "released"}
+
+
+@pytest.mark.parametrize("algorithm", ["iterative", "optimal", "relative_benefits", "auction",
+                                       "auction rounds"])
+def test_every_assignment_algorithm_keeps_to_the_owners(tmp_path, algorithm):
+    """Two carriers, three targets, two MAVs a carrier, each assignment algorithm (and the
+    auction over the radio, 0.5 s rounds): every assignment is the owner's, none of a busy
+    MAV, and no two MAVs work on one target at once."""
+    from counter_cli.mission.stage import prepare
+    from tests.mission.test_compiled_step import TARGETS
+
+    name = algorithm.split()[0]
+    edits = {'assignment = "iterative"': f'assignment = "{name}"'}
+    if algorithm == "auction rounds":
+        edits["replan_s = 1.0"] = "replan_s = 1.0\nauction_round_s = 0.5"
+    w = build_world(tmp_path / "world", TARGETS)
+    loop = prepare(two_carriers(tmp_path, mavs_each=2, **edits), w / "city.glb",
+                   w / "roads.geojson", None, w / "targets.geojson", 3, 200.0)
+    loop.run()
+    checked = owners_through(loop.events)
+    assert checked and all(e["by"] == owner for e, owner, _busy in checked)
+    assert doubled(loop.events) == {}
+    if algorithm == "auction rounds":
+        assert any(e["type"] == "auction_closed" for e in loop.events)
 
 
 # --- the demo -------------------------------------------------------------------------------
