@@ -30,7 +30,8 @@ auction closes.
 **Handover.** A planner with an open task that none of its own vehicles can take (each is
 busy, has no pass left on it, or has not the battery) and that no other owner's bid claims
 asks the other flying planners for one (``handover_request {target, kind, estimate, owns}``,
-``owns`` the vehicles it knows it owns; again every ``task_timeout_s`` while it lasts). A
+``owns`` the vehicles it knows it owns; again every ``task_timeout_s`` while it lasts) when
+the statuses it holds show an airborne vehicle of another owner free. A
 planner that receives it hands over (:func:`handover_choice`) its airborne vehicle nearest
 the target's estimate that is free in its picture, able to take the task, and not needed for
 any open task of its own: the vehicle's owner becomes the asking planner at once (a
@@ -218,9 +219,16 @@ class Ownership:
 
     def _ask_handover(self: Any, p: Agent, tasks: list, unserved: list[int]) -> None:
         """Ask the other flying planners for a vehicle for each unserved task of ``p`` (again
-        after ``task_timeout_s``)."""
+        after ``task_timeout_s``), when the statuses it holds show an airborne vehicle of
+        another owner free."""
         dsts = [q.id for q in self._planners if q is not p and self.phase[q.row] == FLYING]
-        if not dsts:
+        if not dsts or not unserved:
+            return
+        # only when its picture shows another owner's airborne vehicle free (the one kind a
+        # planner hands over)
+        if not any(row not in p.owns and not self.agents[row].has("plan")
+                   and self.phase[row] == FLYING and k[2] < 0 and k[3] != "recover"
+                   for row, k in p.known.items()):
             return
         for k in unserved:
             j, kind = tasks[k]
