@@ -104,6 +104,11 @@ def run(
         common.info("envelope (min airspeed / stall, max bank / limit): " + "; ".join(
             f"{vid} {e['min_airspeed_over_stall']:.2f}, {e['max_bank_deg']:.1f}/"
             f"{e['bank_limit_deg']:g} deg" for vid, e in flown))
+    in_grid = [(vid, f) for vid, f in summary.get("wind_grid_fraction", {}).items()
+               if f is not None]
+    if in_grid:  # (a run with a CFD grid)
+        common.info("flight time inside the CFD wind grid: " + ", ".join(
+            f"{vid} {100 * f:.0f} %" for vid, f in in_grid))
     th = summary.get("threats")
     if th is not None:  # (a targets file with pop-up targets or threats)
         common.info(f"threats {th['threats']}: {th['vehicles_destroyed']} vehicles destroyed, "

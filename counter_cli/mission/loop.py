@@ -57,6 +57,7 @@ from counter_cli.mission.mission_file import Mission
 from counter_cli.mission.ownership import Ownership
 from counter_cli.mission.planning import Planning
 from counter_cli.mission.record import SteadyWindMemo, record_row
+from counter_cli.mission.wind_coverage import grid_box_m, grid_time_fraction
 from counter_cli.mission.route_guidance import TeamGuidance
 from counter_cli.mission.runfiles import PHASES, TrajectoryLog
 from counter_cli.mission.search import (
@@ -244,6 +245,7 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding, Ownership):
         self.next_link_s = 0.0
         self._cmd: Commands | None = None
         self._turbulence = None  # the run's gusts (mission.turbulence.attach), or None
+        self.wind_grid_box: tuple[float, ...] | None = None  # the CFD grid's box (set_wind)
         self.commands = self._guidance()
         self._build_core()
 
@@ -340,6 +342,7 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding, Ownership):
             self.prev_vel[:] = y[:, 3:6]
             self.commands = self._guidance()
         if type(wind_fn) is GridWind:
+            self.wind_grid_box = grid_box_m(wind_fn.grid)
             # A steady field: the log's air data at the end of a step and the next step's
             # dynamics sample the same positions; one evaluation serves both.
             wind_fn = SteadyWindMemo(wind_fn)
@@ -1328,6 +1331,11 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding, Ownership):
         out["envelope"] = self._envelope()
         if self._turbulence is not None:
             out["turbulence"] = self._turbulence.spec.params()
+        if self.wind_grid_box is not None:  # (a run with a CFD grid)
+            arr = self.log.arrays()
+            out["wind_grid_fraction"] = grid_time_fraction(
+                [a.id for a in self.agents], arr["x_m"], arr["y_m"], arr["z_m"],
+                arr["phase"] == FLYING, self.wind_grid_box)
         if self.threats.any:  # (only then: runs without keep their summary)
             th = self.threats
             out["threats"] = {
