@@ -57,7 +57,6 @@ from counter_cli.mission.mission_file import Mission
 from counter_cli.mission.ownership import Ownership
 from counter_cli.mission.planning import Planning
 from counter_cli.mission.record import SteadyWindMemo, record_row
-from counter_cli.mission.wind_coverage import grid_box_m, grid_time_fraction
 from counter_cli.mission.route_guidance import TeamGuidance
 from counter_cli.mission.runfiles import PHASES, TrajectoryLog
 from counter_cli.mission.search import (
@@ -72,6 +71,7 @@ from counter_cli.mission.stepping import Stepping
 from counter_cli.mission.tasks import DETECTED, MACHINES, UNDETECTED, Beliefs
 from counter_cli.mission.threats import Threats, threat_generator
 from counter_cli.mission.trips import battery_plenty, distance_bound_m, surely_outside
+from counter_cli.mission.wind_coverage import grid_box_m, grid_time_fraction
 from counter_cli.roads.lookup import RoadIndex
 from counter_cli.sensors import atr
 from counter_cli.sensors.los import LineOfSight

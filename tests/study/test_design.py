@@ -9,8 +9,8 @@ import pytest
 
 from counter_cli.artifacts import load_toml
 from counter_cli.errors import InputError
-from counter_cli.study import design as D
 from counter_cli.mission import paths as P
+from counter_cli.study import design as D
 from counter_cli.study import tomlw
 from counter_cli.study.studyfile import load_study
 from tests.study.conftest import COUNTER, write_study
