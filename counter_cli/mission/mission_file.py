@@ -62,11 +62,9 @@ import numpy as np
 from counter_cli.artifacts import load_toml, toml_or_text
 from counter_cli.errors import InputError, ParameterError
 from counter_cli.mission.tasks import MACHINES
-from counter_cli.sensors.model import VISIBILITY
-from counter_cli.wind.dryden import TurbulenceSpec, turbulence_spec
-from counter_cli.wind.field import DEFAULT_BLEND_M
+from counter_cli.wind.profile import DEFAULT_BLEND_M, ZERO, BackgroundProfile
 from counter_cli.wind.profile import KINDS as PROFILE_KINDS
-from counter_cli.wind.profile import ZERO, BackgroundProfile
+from counter_cli.wind.turbulence_spec import TurbulenceSpec, turbulence_spec
 
 FORMAT = "counter.mission"
 SCHEMA_VERSION = 1
@@ -327,6 +325,8 @@ def _vehicle(c: _Check, raw: Any, k: int) -> VehicleSpec:
     if stows is not None and not isinstance(stows, str):
         raise c.fail(f"{where}: stows must name a vehicle type")
     visibility = d.get("visibility")
+    if visibility is not None:  # (the sensors package, with its kernels, only when needed)
+        from counter_cli.sensors.model import VISIBILITY
     if visibility is not None and visibility not in VISIBILITY:
         raise c.fail(f"{where}: visibility must be one of {', '.join(VISIBILITY)}, found "
                      f"{visibility!r}")

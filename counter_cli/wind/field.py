@@ -29,15 +29,15 @@ import numpy as np
 
 from counter_cli.wind.grid import WindGrid, is_uniform
 from counter_cli.wind.profile import (
+    DEFAULT_BLEND_M,
     N_PARAMS,
     P_COS,
     P_SIN,
     ZERO,
     BackgroundProfile,
-    profile_speed,
 )
+from counter_cli.wind.profile_kernels import profile_speed
 
-DEFAULT_BLEND_M = 20.0
 # Calls with at least this many points use the threaded kernel. Measured on 2 idle cores
 # (100^3 grid, random points), serial vs threaded: 10 points 0.6 vs 2.2 us, 128: 4.2 vs 3.9 us,
 # 1024: 31 vs 20 us, 2048: 97 vs 43 us. The threshold sits well above the ~150-point crossover

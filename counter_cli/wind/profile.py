@@ -12,8 +12,11 @@ above the ground datum (z = 0), and are zero below ground::
 
 velocity_enu = V(z) * (-sin(from), -cos(from), 0).
 
-The same formulas are compiled with numba (``profile_speed``) for use inside the grid
-interpolation kernel; ``packed`` packs a profile into the float array that kernel reads.
+The same formulas are compiled with numba (``profile_speed`` in
+:mod:`counter_cli.wind.profile_kernels`) for use inside the grid interpolation kernel;
+``packed`` packs a profile into the float array that kernel reads. This module itself does
+not import numba: a mission file's ``[wind]`` is parsed into a profile without it (a study's
+driver reads every cell's mission and flies none).
 """
 
 from __future__ import annotations
@@ -22,43 +25,17 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-import numba
 import numpy as np
 
 from counter_cli.errors import ParameterError
 
 KINDS = ("uniform", "power", "log", "linear")
+# The default distance (m) over which a CFD grid's boundary values blend into the profile
+# (counter_cli.wind.field.GridWind, a mission's [wind] blend_m).
+DEFAULT_BLEND_M = 20.0
 # Layout of the packed parameter array read by the numba kernels.
 P_KIND, P_SPEED, P_ZREF, P_SIN, P_COS, P_EXP, P_Z0, P_SHEAR = range(8)
 N_PARAMS = 8
-
-
-@numba.njit(cache=True)
-def profile_speed(p: np.ndarray, z: float) -> float:
-    """V(z) in m/s for packed profile parameters ``p`` (see module docstring)."""
-    if z < 0.0:
-        return 0.0
-    kind = int(p[P_KIND])
-    v_ref = p[P_SPEED]
-    if kind == 0:
-        return v_ref
-    if kind == 1:
-        return v_ref * (z / p[P_ZREF]) ** p[P_EXP]
-    if kind == 2:
-        z0 = p[P_Z0]
-        if z <= z0:
-            return 0.0
-        return v_ref * math.log(z / z0) / math.log(p[P_ZREF] / z0)
-    return max(0.0, v_ref + p[P_SHEAR] * (z - p[P_ZREF]))
-
-
-@numba.njit(cache=True)
-def _profile_kernel(p: np.ndarray, pos: np.ndarray, out: np.ndarray) -> None:
-    for i in range(pos.shape[0]):
-        s = profile_speed(p, pos[i, 2])
-        out[i, 0] = -s * p[P_SIN]
-        out[i, 1] = -s * p[P_COS]
-        out[i, 2] = 0.0
 
 
 @dataclass(frozen=True)
@@ -119,14 +96,18 @@ class BackgroundProfile:
         pos = np.zeros((z.size, 3))
         pos[:, 2] = z.ravel()
         out = np.empty((z.size, 3))
-        _profile_kernel(self.packed, pos, out)
+        from counter_cli.wind.profile_kernels import profile_kernel
+
+        profile_kernel(self.packed, pos, out)
         return np.hypot(out[:, 0], out[:, 1]).reshape(z.shape)
 
     def __call__(self, t_s: float, pos_enu_m: np.ndarray) -> np.ndarray:
         """Velocity ENU m/s (n, 3) at positions (n, 3); steady, so ``t_s`` is unused."""
         pos = np.ascontiguousarray(pos_enu_m, dtype=np.float64)
         out = np.empty_like(pos)
-        _profile_kernel(self.packed, pos, out)
+        from counter_cli.wind.profile_kernels import profile_kernel
+
+        profile_kernel(self.packed, pos, out)
         return out
 
 

@@ -127,3 +127,20 @@ def test_ambient_wind_surrounds_the_grid_and_defaults_to_still_air(tmp_path):
     assert np.allclose(field(0.0, inside), GridWind(grid)(0.0, inside))
     still = _wind(_Check(COUNTER), None)
     assert still.profile.speed_mps == 0.0
+
+
+def test_reading_a_mission_needs_no_compiled_kernels():
+    """A study's driver reads every cell's mission and flies none: parsing one (its wind and
+    turbulence included) imports neither numba nor the sensors' kernels."""
+    import subprocess
+    import sys
+
+    probe = ("import sys\n"
+             "from counter_cli.mission.mission_file import load_mission\n"
+             f"m = load_mission({str(COUNTER)!r}, {{'wind.turbulence': 'moderate'}})\n"
+             "assert m.wind.turbulence is not None and m.wind.profile.kind == 'log'\n"
+             "print(sorted(k for k in sys.modules if k == 'numba' or k.startswith("
+             "'counter_cli.sensors')))\n")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
