@@ -34,7 +34,7 @@ from _common import OUT_DIR, ROOT  # noqa: E402
 
 MISSION = ROOT / "assets" / "missions" / "two_carriers.toml"
 FREE_AGAIN = {"task_complete", "look_plan_failed", "task_yielded", "recovered", "crashed",
-              "battery_out", "expended"}
+              "battery_out", "expended", "destroyed"}
 
 
 def carrier_metrics(events: list[dict], messages: list[dict]) -> dict:

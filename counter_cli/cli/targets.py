@@ -247,6 +247,10 @@ def place(
     )
     if not placements and list_file is None:
         raise ParameterError("nothing to place: give --at, --road, --random or --list")
+    if not placements and (appear_s is not None or threat is not None):
+        raise ParameterError("--appear-s/--threat apply to --at, --road and --random targets; "
+                             "give a --list file's targets appear_s, lethal_radius_m and "
+                             "kill_probability_per_s in the file")
     summary = place_targets(
         city=city, roads=roads, output=output, list_file=list_file, types=types, seed=seed,
         placements=placements,

@@ -327,9 +327,10 @@ def _vehicle(c: _Check, raw: Any, k: int) -> VehicleSpec:
     visibility = d.get("visibility")
     if visibility is not None:  # (the sensors package, with its kernels, only when needed)
         from counter_cli.sensors.model import VISIBILITY
-    if visibility is not None and visibility not in VISIBILITY:
-        raise c.fail(f"{where}: visibility must be one of {', '.join(VISIBILITY)}, found "
-                     f"{visibility!r}")
+
+        if visibility not in VISIBILITY:
+            raise c.fail(f"{where}: visibility must be one of {', '.join(VISIBILITY)}, "
+                         f"found {visibility!r}")
     spec = VehicleSpec(
         type=vtype,
         airframe=c.file(d, "airframe", where),
@@ -620,6 +621,11 @@ def load_mission(path: str | os.PathLike[str],
             doc = P.set_paths(doc, overrides)
         except P.PathError as exc:
             raise ParameterError(f"--set: {exc}") from exc
+        try:
+            return parse_mission(doc, path)
+        except InputError as exc:  # (say where the value came from: not the file)
+            raise InputError(f"{exc.message} (with --set {', '.join(overrides)})",
+                             path) from exc
     return parse_mission(doc, path)
 
 

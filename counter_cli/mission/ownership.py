@@ -289,7 +289,18 @@ class Ownership:
         if not alive:
             return
         for p in self._planners:
-            if self.phase[p.row] == FLYING or not p.owns:
+            if self.phase[p.row] == FLYING:
+                continue
+            # a vehicle it handed over whose handover message the receiver never got: its
+            # owner is the receiver, who does not know it and cannot task it
+            for row, to in sorted(p.handed.items()):
+                v = self.agents[row]
+                r = self.agents[to]
+                if v.owner == to and row not in r.owns and self.phase[to] == FLYING:
+                    r.owns.add(row)
+                    self.event("handover", v.id, None, by=p.id, to=r.id,
+                               reason="owner ended")
+            if not p.owns:
                 continue
             for row in sorted(p.owns):
                 v = self.agents[row]

@@ -38,7 +38,7 @@ class Planning:
         return (self.beliefs.state[rows].tobytes(), self.beliefs.epoch[rows].tobytes(),
                 self.phase.tobytes(), tuple([a.task is None for a in self.agents]),
                 tuple([x for p in self._planners for x in self._heard_of(p)]),
-                tuple([len(p.owns) for p in self._planners]))
+                tuple([tuple(sorted(p.owns)) for p in self._planners]))
 
     def _heard_of(self, p: Agent) -> tuple:
         """``(planner id, row, task target, task kind)`` of what ``p`` knows, by row (kept

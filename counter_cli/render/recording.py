@@ -260,15 +260,16 @@ def _log_threats(rec, rr, run: Run, targets_path: Path, tcol) -> int:
                 static=True)
     kills = rows["kills"]
     if kills:
-        pts = []
+        pts, kt_list = [], []
         for t, vid, _tid in kills:
             j = run.vehicle_index(vid)
-            if j is not None:
+            if j is not None:  # (each kill's time with its point: none shifts)
                 k = run.sample_at(t)
                 v = run.traj.values
                 pts.append([v["x_m"][k, j], v["y_m"][k, j], v["z_m"][k, j]])
+                kt_list.append(t)
         if pts:
-            kt = np.array([t for t, _v, _i in kills][:len(pts)])
+            kt = np.array(kt_list)
             counts_k = np.arange(1, len(pts) + 1)
             allp = np.concatenate([np.asarray(pts[:c], dtype=np.float64) for c in counts_k])
             rec.send_columns("world/threat_kills", indexes=[tcol(kt)], columns=[

@@ -9,6 +9,30 @@ import numpy as np
 
 # Optional per-target properties (0: unset): appearance time and threat parameters.
 OPTIONAL = ("appear_s", "lethal_radius_m", "kill_probability_per_s")
+THREAT_KEYS = OPTIONAL[1:]
+
+
+def optional_problem(values: dict[str, float]) -> str | None:
+    """The first problem of a target's optional properties, or None: ``values`` holds those
+    of :data:`OPTIONAL` that were given, already read as numbers (``appear_s`` >= 0 s; a
+    threat needs both a lethal radius > 0 m and a kill probability per second in (0, 1]).
+    The callers (a targets file, a list file, a placement request) word the error their way
+    around this one line."""
+    appear = values.get("appear_s")
+    if appear is not None and appear < 0.0:
+        return f"appear_s must be >= 0 s, found {appear:g}"
+    given = [k for k in THREAT_KEYS if k in values]
+    if len(given) == 1:
+        other = (set(THREAT_KEYS) - set(given)).pop()
+        return (f"a threat needs both lethal_radius_m and kill_probability_per_s ({given[0]} "
+                f"without {other})")
+    if given:
+        radius, kill = values["lethal_radius_m"], values["kill_probability_per_s"]
+        if not radius > 0.0:
+            return f"lethal_radius_m must be > 0 m, found {radius:g}"
+        if not 0.0 < kill <= 1.0:
+            return f"kill_probability_per_s must be in (0, 1], found {kill:g}"
+    return None
 
 
 def target_ids(n: int) -> tuple[str, ...]:

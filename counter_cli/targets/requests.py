@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from counter_cli.errors import ParameterError
+from counter_cli.targets.model import OPTIONAL, THREAT_KEYS, optional_problem
 from counter_cli.targets.types import TargetTypes
 
 RANDOM_MODES = ("area", "roads", "parking", "normal")
@@ -24,8 +25,7 @@ _HEADING_KEYS = ("heading", "heading_deg", "heading_sigma_deg")
 # appear, s (MultiUAV2's time-based distribution: a random request's k-th target appears at
 # appear_s + k * appear_every_s), and the threat they are (both keys, or neither).
 _TIME_KEYS = ("appear_s",)
-_THREAT_KEYS = ("lethal_radius_m", "kill_probability_per_s")
-_COMMON = (*_TIME_KEYS, *_THREAT_KEYS)
+_COMMON = (*_TIME_KEYS, *THREAT_KEYS)
 _KEYS: dict[str, tuple[str, ...]] = {
     "explicit": ("x", "y", "heading_deg", "type"),
     "road": ("road", "along_m", "against", "type"),
@@ -105,21 +105,16 @@ def normalize_request(i: int, raw: Any, types: TargetTypes) -> dict[str, Any]:
     for key in ("appear_s", "appear_every_s"):
         if key in raw:
             out[key] = c.number(key, raw[key])
-            if out[key] < 0.0:
-                raise c.fail(f"{key} must be >= 0 s, found {out[key]:g}")
+    if out.get("appear_every_s", 0.0) < 0.0:  # (appear_s: optional_problem, below)
+        raise c.fail(f"appear_every_s must be >= 0 s, found {out['appear_every_s']:g}")
     if "appear_every_s" in out and "appear_s" not in out:
         out["appear_s"] = 0.0
-    given = [k for k in _THREAT_KEYS if k in raw]
-    if len(given) == 1:
-        raise c.fail("a threat needs both lethal_radius_m and kill_probability_per_s")
-    if given:
-        r = out["lethal_radius_m"] = c.number("lethal_radius_m", raw["lethal_radius_m"])
-        if not r > 0.0:
-            raise c.fail(f"lethal_radius_m must be > 0 m, found {r:g}")
-        k = c.number("kill_probability_per_s", raw["kill_probability_per_s"])
-        if not 0.0 < k <= 1.0:
-            raise c.fail(f"kill_probability_per_s must be in (0, 1], found {k:g}")
-        out["kill_probability_per_s"] = k
+    for key in THREAT_KEYS:
+        if key in raw:
+            out[key] = c.number(key, raw[key])
+    problem = optional_problem({k: out[k] for k in OPTIONAL if k in raw})
+    if problem is not None:
+        raise c.fail(problem)
     return out
 
 

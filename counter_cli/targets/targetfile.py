@@ -33,7 +33,7 @@ import numpy as np
 from counter_cli.artifacts import HEADER_KEY, check_header, load_json, write_json_atomic
 from counter_cli.errors import InputError
 from counter_cli.geometry_checks import check_number
-from counter_cli.targets.model import OPTIONAL, TargetSet
+from counter_cli.targets.model import OPTIONAL, TargetSet, optional_problem
 
 FORMAT = "counter.targets"
 SCHEMA_VERSION = 1
@@ -134,20 +134,9 @@ def check_optional(p: Path, where: str, props: dict[str, Any]) -> tuple[float, f
     Raises:
         InputError: a value out of range, or one threat property without the other.
     """
-    appear = _num(p, where, "appear_s", props.get("appear_s", 0.0))
-    if appear < 0.0:
-        raise InputError(f"{where}: appear_s must be >= 0 s, found {appear:g}", p)
-    given = [k for k in ("lethal_radius_m", "kill_probability_per_s") if k in props]
-    if len(given) == 1:
-        other = ({"lethal_radius_m", "kill_probability_per_s"} - set(given)).pop()
-        raise InputError(f"{where}: a threat needs both lethal_radius_m and "
-                         f"kill_probability_per_s ({given[0]} without {other})", p)
-    if not given:
-        return appear, 0.0, 0.0
-    radius = _num(p, where, "lethal_radius_m", props["lethal_radius_m"])
-    if not radius > 0.0:
-        raise InputError(f"{where}: lethal_radius_m must be > 0 m, found {radius:g}", p)
-    kill = _num(p, where, "kill_probability_per_s", props["kill_probability_per_s"])
-    if not 0.0 < kill <= 1.0:
-        raise InputError(f"{where}: kill_probability_per_s must be in (0, 1], found {kill:g}", p)
-    return appear, radius, kill
+    values = {k: _num(p, where, k, props[k]) for k in OPTIONAL if k in props}
+    problem = optional_problem(values)
+    if problem is not None:
+        raise InputError(f"{where}: {problem}", p)
+    return (values.get("appear_s", 0.0), values.get("lethal_radius_m", 0.0),
+            values.get("kill_probability_per_s", 0.0))

@@ -124,7 +124,8 @@ def test_the_replan_key_is_its_definition(compiled):
     want = (loop.beliefs.state[rows].tobytes(), loop.beliefs.epoch[rows].tobytes(),
             loop.phase.tobytes(), tuple(a.task is None for a in loop.agents),
             tuple((p.id, r, k[2], k[3]) for p in planners for r, k in sorted(p.known.items())),
-            tuple(len(loop.owned_by(p.id)) for p in planners))  # (ownership.py: handovers)
+            tuple(tuple(a.row for a in loop.agents if a.id in loop.owned_by(p.id))
+                  for p in planners))  # (ownership.py: who owns what, handovers)
     assert any(p.known for p in planners)
     assert loop._plan_key() == want
     p = planners[0]

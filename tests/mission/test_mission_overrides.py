@@ -50,6 +50,7 @@ def test_a_bad_value_names_the_mission_and_a_bad_path_the_option():
     with pytest.raises(InputError, match="vehicle 'mav': visibility must be one of") as e:
         load_mission(COUNTER, {"vehicle.mav.visibility": "x-ray"})
     assert str(COUNTER) in str(e.value)
+    assert str(e.value).endswith("(with --set vehicle.mav.visibility)")  # (not in the file)
     with pytest.raises(ParameterError, match="--set: vehicle has no entry of type 'uav'"):
         load_mission(COUNTER, {"vehicle.uav.count": 2})
     with pytest.raises(InputError, match="unknown key"):

@@ -14,7 +14,7 @@ from tests.mission.test_loop import TARGET, mission
 from tests.mission_world import build_world
 
 BUSY_ENDS = {"task_complete", "look_plan_failed", "task_yielded", "recovered", "crashed",
-             "battery_out", "expended"}
+             "battery_out", "expended", "destroyed"}
 
 
 @pytest.fixture(scope="module")
@@ -140,7 +140,7 @@ def test_a_free_mav_is_handed_over_on_request_and_then_refuses_its_old_owner(wor
     asker = "SUAV-2" if giver == "SUAV-1" else "SUAV-1"
     for _ in range(30):  # its status (free) reaches its owner
         loop.step()
-    assert loop.owned_by(asker) == [] or mav not in loop.owned_by(asker)
+    assert mav not in loop.owned_by(asker)
     loop.comms.send(loop.t, asker, giver, "handover_request",
                     {"target": "T01", "kind": "identify", "estimate": [TARGET["x"],
                                                                        TARGET["y"]]})

@@ -29,11 +29,16 @@ def test_the_fraction_counts_flying_rows_inside_the_box():
 
 
 def test_the_box_is_the_grid_nodes_and_a_buried_grid_has_none():
+    from counter_cli.mission.mission_file import load_mission
+    from counter_cli.mission.stage import ambient_everywhere
+
     grid = read_wind(WIND)
     x0, x1, y0, y1, z0, z1 = grid_box_m(grid)
     assert (x0, x1, z1) == (float(grid.x_m[0]), float(grid.x_m[-1]), float(grid.z_m[-1]))
     assert z1 > 0 and y1 > y0
     assert grid_box_m(None) is None
+    # the stand-in grid of a run in the ambient profile alone lies below the ground
+    assert grid_box_m(ambient_everywhere(load_mission(MISSION).wind).grid) is None
 
 
 @pytest.fixture(scope="module")
@@ -50,15 +55,7 @@ def test_a_run_with_the_grid_reports_it_and_one_without_does_not(world):
     assert set(frac) == {a.id for a in with_grid.agents}
     assert frac["SUAV-1"] == 0.0  # (at 300 m, above the grid)
     assert all(v is None or 0.0 <= v <= 1.0 for v in frac.values())
-    # a MAV parked low over the village, inside the grid, counts every flying row
-    box = with_grid.wind_grid_box
-    arr = with_grid.log.arrays()
-    n = arr["x_m"].shape[0]
-    inside = grid_time_fraction(["M"], np.full((n, 1), (box[0] + box[1]) / 2),
-                                np.full((n, 1), (box[2] + box[3]) / 2),
-                                np.full((n, 1), (box[4] + box[5]) / 2), np.ones((n, 1), bool),
-                                box)
-    assert inside == {"M": 1.0}
+    assert with_grid.wind_grid_box == grid_box_m(read_wind(WIND))
     ambient = prepare(*args, None, world / "targets.geojson", 1, 30.0, ambient_wind=True)
     ambient.run()
     assert "wind_grid_fraction" not in ambient.summary()

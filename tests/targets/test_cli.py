@@ -120,6 +120,20 @@ def test_bad_options_exit_2_with_one_line(cli, city_roads, args, message):
     assert not (city.parent / "targets.geojson").exists()
 
 
+@pytest.mark.parametrize("option", [("--threat", "150,0.2"), ("--appear-s", "30")])
+def test_threat_and_appearance_options_are_not_silently_dropped_for_a_list(cli, city_roads,
+                                                                          option):
+    city, _ = city_roads
+    lst = city.parent / "only_list.toml"
+    lst.write_text("[[target]]\nx = 40.0\ny = -300.0\n")
+    r = _place(cli, city_roads, "--list", lst, *option)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--appear-s/--threat apply to --at, --road and --random" \
+        in lines[0], r.stderr
+    assert not (city.parent / "targets.geojson").exists()
+
+
 _NO_OPTIONS = dict(at=[], heading_deg=[], type_=[], road=[], along_m=[], against=False,
                    random=None, count=1, box=None, mean=None, sigma=None, rho=0.0, heading=None,
                    heading_sigma_deg=None)
