@@ -33,34 +33,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import OUT_DIR, ROOT  # noqa: E402
 
 MISSION = ROOT / "assets" / "missions" / "two_carriers.toml"
-FREE_AGAIN = {"task_complete", "look_plan_failed", "task_yielded", "recovered", "crashed",
-              "battery_out", "expended", "destroyed"}
-
-
 def carrier_metrics(events: list[dict], messages: list[dict]) -> dict:
     """The measures above from a run's events and messages (in order)."""
-    owner: dict[str, str] = {}
-    for e in events:  # a stowed MAV's assignment comes just before its release
-        if e["type"] == "released":
-            owner.setdefault(e["vehicle"], e["by"])
-    busy: dict[str, str | None] = {}
-    non_owner = busy_non_owner = 0
+    from counter_cli.mission.event_audit import assignments_with_owner
+
+    checked = assignments_with_owner(events)
+    wrong = [(owner, busy) for e, owner, busy in checked if owner is not None
+             and owner != e["by"]]
+    non_owner = len(wrong)
+    busy_non_owner = sum(1 for _o, busy in wrong if busy is not None)
     passes: set[str] = set()
     tasked: set[str] = set()
     abandoned: set[str] = set()
     no_pass: set[str] = set()
     for e in events:
-        t, v, j = e["type"], e.get("vehicle"), e.get("target")
-        if t == "handover":
-            owner[v] = e["to"]
-        elif t == "assigned" and v in owner and owner[v] != e["by"]:
-            non_owner += 1
-            busy_non_owner += busy.get(v) is not None
-        elif t == "task_started":
-            busy[v] = j
+        t, j = e["type"], e.get("target")
+        if t == "task_started":
             tasked.add(j)
-        elif t in FREE_AGAIN:
-            busy[v] = None
         elif t == "look_pass_planned":
             passes.add(j)
         elif t == "abandoned":

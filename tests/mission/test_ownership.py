@@ -8,13 +8,11 @@ from pathlib import Path
 
 import pytest
 
+from counter_cli.mission.event_audit import assignments_with_owner, doubled
 from counter_cli.mission.ownership import handover_choice, leave_to_other
 from tests.conftest import ROOT
 from tests.mission.test_loop import TARGET, mission
 from tests.mission_world import build_world
-
-BUSY_ENDS = {"task_complete", "look_plan_failed", "task_yielded", "recovered", "crashed",
-             "battery_out", "expended", "destroyed"}
 
 
 @pytest.fixture(scope="module")
@@ -35,28 +33,6 @@ def two_carriers(tmp: Path, mavs_each: int = 1, **edits: str) -> Path:
     assert k == 1
     m.write_text(text)
     return m
-
-
-def owners_through(events: list[dict]) -> list[tuple[dict, str | None, object]]:
-    """Each ``assigned`` event with the owner of its vehicle then (the carrier that released
-    it, until a ``handover``) and the task the vehicle was busy with (None: free)."""
-    owner: dict[str, str] = {}
-    for e in events:  # (a stowed MAV's assignment comes just before its release)
-        if e["type"] == "released":
-            owner.setdefault(e["vehicle"], e["by"])
-    busy: dict[str, object] = {}
-    out = []
-    for e in events:
-        t, v = e["type"], e.get("vehicle")
-        if t == "handover":
-            owner[v] = e["to"]
-        elif t == "assigned":
-            out.append((e, owner.get(v), busy.get(v)))
-        elif t == "task_started":
-            busy[v] = e["target"]
-        elif t in BUSY_ENDS:
-            busy[v] = None
-    return out
 
 
 # --- the rules, by hand ---------------------------------------------------------------------
@@ -162,7 +138,7 @@ def test_a_free_mav_is_handed_over_on_request_and_then_refuses_its_old_owner(wor
         loop.step()
     assert sum(1 for e in loop.events if e["type"] == "task_started") == n_started
     # every assignment of the run was its owner's
-    assert all(by_owner == e["by"] for e, by_owner, _b in owners_through(loop.events))
+    assert all(by_owner == e["by"] for e, by_owner, _b in assignments_with_owner(loop.events))
 
 
 def test_the_mavs_of_a_carrier_that_ends_go_to_the_other(world, tmp_path):
@@ -209,26 +185,12 @@ def test_carriers_send_their_mavs_bids_to_each_other(world, tmp_path):
         assert loop.owner_of(m.payload["vehicle"]) == owner  # (no handover in this run)
         assert m.src in (m.payload["vehicle"], owner)  # the MAV, or its carrier for it
         assert all(t == "T01" and e > 0.0 for t, e in m.payload["bids"])
-    assert all(by_owner == e["by"] for e, by_owner, _b in owners_through(loop.events))
+    assert all(by_owner == e["by"] for e, by_owner, _b in assignments_with_owner(loop.events))
     # both carriers know the target (the designation goes to both) and both have MAVs
     # aboard, but the bids give it to one: never two MAVs on it at once
     assert {m.dst for m in bids} == {"SUAV-1", "SUAV-2"}
     assert max(doubled(loop.events).values(), default=0) == 0
     assert any(e["type"] == "task_started" for e in loop.events)
-
-
-def doubled(events: list[dict]) -> dict[str, int]:
-    """Per target, how often a MAV started a task on it while another was busy with it."""
-    busy: dict[str, object] = {}
-    out: dict[str, int] = {}
-    for e in events:
-        if e["type"] == "task_started":
-            if any(j == e["target"] for v, j in busy.items() if v != e["vehicle"]):
-                out[e["target"]] = out.get(e["target"], 0) + 1
-            busy[e["vehicle"]] = e["target"]
-        elif e["type"] in BUSY_ENDS:
-            busy[e["vehicle"]] = None
-    return out
 
 
 def test_the_quiet_step_core_gives_the_python_run_of_two_carriers(tmp_path):
@@ -271,7 +233,7 @@ def test_every_assignment_algorithm_keeps_to_the_owners(tmp_path, algorithm):
     loop = prepare(two_carriers(tmp_path, mavs_each=2, **edits), w / "city.glb",
                    w / "roads.geojson", None, w / "targets.geojson", 3, 200.0)
     loop.run()
-    checked = owners_through(loop.events)
+    checked = assignments_with_owner(loop.events)
     assert checked and all(e["by"] == owner for e, owner, _busy in checked)
     assert doubled(loop.events) == {}
     if algorithm == "auction rounds":
@@ -300,7 +262,7 @@ def test_two_carriers_over_the_demo_never_fight_over_a_mav(tmp_path_factory, see
                    ambient_wind=True)
     loop.run()
     ev = loop.events
-    checked = owners_through(ev)
+    checked = assignments_with_owner(ev)
     assert checked
     wrong = [(e["t_s"], e["vehicle"], e["by"], owner, busy) for e, owner, busy in checked
              if e["by"] != owner]
