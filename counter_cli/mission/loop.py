@@ -1233,11 +1233,31 @@ class MissionLoop(Stepping, Messaging, Planning, Bidding, Ownership):
             return
         left_s = a.spec.endurance_s - (self.t - a.t_launch_s)
         if left_s <= d / a.spec.speed_m_s + rc.reserve_s:
-            a.returning = True
-            z = self._route_alt(a, np.array([xy, home]))
-            a.route = Route(np.array([[*xy, z], [*home, z]]))
-            self.event("recovery_started", a.id, None, distance_m=round(d, 3),
-                       battery_left_s=round(left_s, 3))
+            self._start_recovery(a)
+
+    def _start_recovery(self, a: Agent, reason: str | None = None) -> None:
+        """``a`` flies to the recovery point (``building_clearance_m`` above the roofs along
+        the way) and lands when overhead (:meth:`_maybe_recover`); ``reason``: why, when it
+        was told to (its owner saw no target within its battery), else its reserve."""
+        home = self._home
+        xy = self.sim.y[a.row, :2]
+        d = float(np.hypot(*(xy - home)))
+        left_s = a.spec.endurance_s - (self.t - a.t_launch_s)
+        a.returning = True
+        pts = np.array([xy, home])
+        approach_m = 2.0 * a.spec.turn_radius_m
+        if d < approach_m:
+            # close to the point: a straight run through it from approach_m out, as from
+            # afar (it lands when it passes within radius_m; an orbit about the point, of the
+            # turn radius, never would)
+            u = (home - xy) / d if d > 1e-9 else heading_vector(
+                float(np.degrees(np.arctan2(self.sim.y[a.row, 3], self.sim.y[a.row, 4]))))
+            pts = np.array([xy, home - approach_m * u, home, home + approach_m * u])
+        z = self._route_alt(a, pts)
+        a.route = Route(np.column_stack([pts, np.full(len(pts), z)]))
+        extra = {} if reason is None else {"reason": reason}
+        self.event("recovery_started", a.id, None, distance_m=round(d, 3),
+                   battery_left_s=round(left_s, 3), **extra)
 
     def _classified_as_target(self, j: int) -> bool:
         rep = int(self.reported_type[j])

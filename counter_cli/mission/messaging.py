@@ -121,6 +121,13 @@ class Messaging:
             self._on_handover_request(msg)
         elif msg.type == "handover":
             self._on_handover(msg)
+        elif msg.type == "recover":
+            a = self._agent(dst)
+            # from its owner, when it is free: no detected target is within its battery
+            if (a is not None and a.task is None and self.phase[a.row] == FLYING
+                    and not a.returning and self.m.recovery.enabled and a.spec.carried
+                    and (a.owner < 0 or self.agents[a.owner].id == msg.src)):
+                self._start_recovery(a, p["reason"])
         elif msg.type == "task":
             a = self._agent(dst)
             # taken only from its owner (ownership.py): a task its earlier owner sent before a

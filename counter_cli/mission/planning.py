@@ -124,14 +124,21 @@ class Planning:
             return idle  # (with several owners, one with no vehicle free asks for one below)
         eta = np.full((len(cands), len(tasks)), np.inf)
         for i, (v, pos, course) in enumerate(cands):
+            able = False  # v could take one of the tasks (role, a pass left) but for battery
             for k, (j, kind) in enumerate(tasks):
                 if kind not in v.spec.roles or (v.row, j) in p.failed:
                     continue
                 idle = False  # an ETA: what follows depends on where the vehicles are
+                able = True
                 est = self._target_estimate(p, j)
                 e = self._eta(pos, course, v.spec, j, est, self._heading_estimate(p, j), kind)
                 if self._battery_reaches(v, e, est):
                     eta[i, k] = e
+            if able and v is not p and self.phase[v.row] == FLYING \
+                    and not np.isfinite(eta[i]).any():
+                # #18.4: a free vehicle with the battery for none of the detected targets it
+                # could take recovers now rather than orbiting until its reserve sends it home
+                self.send(p, v.id, "recover", {"reason": "no target within its battery"})
         if self._several_owners:
             # the bids of its own vehicles to the other owners; the tasks another owner's
             # vehicle bids sooner on are left to it; for those none of its own can take it

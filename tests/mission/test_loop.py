@@ -403,3 +403,32 @@ def test_look_passes_in_a_cross_wind_are_planned_as_headings(world, tmp_path):
     w_right = 8.0 * abs(math.sin(math.radians(ev["course_deg"])))
     assert abs(crab) == pytest.approx(math.degrees(math.asin(w_right / 17.0)), abs=0.01)
     assert mav.task.heading_deg == pytest.approx(ev["heading_deg"], abs=1e-3)
+
+
+def test_a_free_mav_with_the_battery_for_no_target_recovers_at_once(world, tmp_path):
+    """Issue #18.4's "or else recovers": once the target is designated and the MAV's battery
+    cannot take it there, through a pass and home, its owner tells it to recover; it turns
+    home then (reason given), well before its reserve alone would have sent it."""
+    from counter_cli.mission.stage import prepare
+
+    m = mission(tmp_path, **{"endurance_s = 1200.0": "endurance_s = 75.0",
+                             "[comms]": "[recovery]\npoint_m = [500.0, -700.0]\n"
+                                        "reserve_s = 20.0\n\n[comms]"})
+    loop = prepare(m, world / "city.glb", world / "roads.geojson", None,
+                   world / "targets.geojson", 1, 150.0)
+    mav, suav = loop.agents[1], loop.agents[0]
+    loop._release(mav, suav)  # released with no task: free
+    for _ in range(1500):
+        loop.step()
+        if loop.phase[mav.row] != rf.PHASES.index("flying"):
+            break
+    ev = [e for e in loop.events if e.get("vehicle") == "MAV-1"]
+    start = next(e for e in ev if e["type"] == "recovery_started")
+    assert start.get("reason") == "no target within its battery"
+    designated = next(e for e in loop.events if e["type"] == "designated")
+    assert start["t_s"] >= designated["t_s"]
+    # earlier than the reserve would have turned it: more than the flight home + reserve left
+    assert start["battery_left_s"] > start["distance_m"] / 17.0 + 20.0
+    assert not any(e["type"] == "assigned" for e in ev)
+    assert loop.phase[mav.row] == rf.PHASES.index("landed")
+    assert loop.summary()["vehicles_lost"] == 0
