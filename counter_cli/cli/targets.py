@@ -43,31 +43,17 @@ def _one_or_per(option: str, values: list[Any], n: int) -> list[Any]:
 
 def build_placements(
     *,
-    at: list[str],
-    heading_deg: list[float],
-    type_: list[str],
-    road: list[str],
-    along_m: list[float],
-    against: bool,
-    random: str | None,
-    count: int,
-    box: str | None,
-    mean: str | None,
-    sigma: str | None,
-    rho: float,
-    heading: str | None,
-    heading_sigma_deg: float | None,
     appear_s: float | None = None,
     appear_every_s: float | None = None,
     threat: str | None = None,
+    **options: Any,
 ) -> list[dict[str, Any]]:
     """Turn the command-line options into placement requests (explicit, road, then random);
     ``appear_s`` and ``threat`` (``R,P``: lethal radius m, kill probability per s) apply to
-    every request, ``appear_every_s`` to the random one."""
-    out = _place_requests(at=at, heading_deg=heading_deg, type_=type_, road=road,
-                          along_m=along_m, against=against, random=random, count=count,
-                          box=box, mean=mean, sigma=sigma, rho=rho, heading=heading,
-                          heading_sigma_deg=heading_sigma_deg)
+    every request, ``appear_every_s`` to the random one; ``options`` are
+    :func:`_place_requests`'s (the position, type and heading options)."""
+    out = _place_requests(**options)
+    random = options["random"]
     if appear_every_s is not None and random is None:
         raise ParameterError("--appear-every-s needs --random")
     extra: dict[str, Any] = {}

@@ -44,26 +44,35 @@ def test_stall_speed_is_level_lift_at_cl_max():
     assert float(stall_speed_m_s(veh, 1000.0)) > float(stall_speed_m_s(veh, 0.0))
 
 
-@pytest.mark.parametrize("wind", [(0.0, 0.0, 0.0), (8.0, 0.0, 0.0), (0.0, -8.0, 0.0)])
-def test_suav_holds_its_airspeed_and_bank_limit_in_a_hard_turn(wind):
-    """A 170 deg course change and back (the course loop saturated) at 25 m/s: the bank
-    stays within the 35 deg limit (it reached 40.4 deg before the commanded bank was
-    clipped), the airspeed within 0.5 m/s of the command."""
-    veh = load_vehicle(SUAV)
-    tr = trim_level(veh, 25.0, 300.0)
-    y0 = state_for(tr.airspeed_m_s, 300.0, tr.alpha_rad, tr.beta_rad, tr.roll_rad, yaw=0.0,
-                   pos_enu=np.array([0.0, 0.0, 300.0]))
+def _fly_courses(vehicle_file: Path, speed_m_s: float, alt_m: float, wind, courses_deg,
+                 steps_each: int) -> tuple[list[float], list[float]]:
+    """One vehicle trimmed at ``speed_m_s`` and ``alt_m`` in a uniform ``wind`` (E, N, U m/s),
+    commanded to each course of ``courses_deg`` in turn for ``steps_each`` major steps of
+    0.1 s: its roll (deg) and airspeed (m/s) after each step."""
+    veh = load_vehicle(vehicle_file)
+    tr = trim_level(veh, speed_m_s, alt_m)
+    y0 = state_for(tr.airspeed_m_s, alt_m, tr.alpha_rad, tr.beta_rad, tr.roll_rad, yaw=0.0,
+                   pos_enu=np.array([0.0, 0.0, alt_m]))
     w = np.array(wind)
     y0[3:6] += w
     sim = Simulation(Fleet.of(veh, 1), y0[None], [tr],
                      wind_fn=lambda t, p: np.broadcast_to(w, (len(p), 3)).copy())
     roll, speed = [], []
-    for k in range(400):
-        course = math.radians(170.0 if k < 200 else -10.0)
-        sim.advance(Commands.hold(1, 300.0, course, 25.0), 10)
-        f = flight_vars(sim.y, sim.air())
-        roll.append(math.degrees(f.roll[0]))
-        speed.append(f.airspeed[0])
+    for course in courses_deg:
+        for _ in range(steps_each):
+            sim.advance(Commands.hold(1, alt_m, math.radians(course), speed_m_s), 10)
+            f = flight_vars(sim.y, sim.air())
+            roll.append(math.degrees(f.roll[0]))
+            speed.append(f.airspeed[0])
+    return roll, speed
+
+
+@pytest.mark.parametrize("wind", [(0.0, 0.0, 0.0), (8.0, 0.0, 0.0), (0.0, -8.0, 0.0)])
+def test_suav_holds_its_airspeed_and_bank_limit_in_a_hard_turn(wind):
+    """A 170 deg course change and back (the course loop saturated) at 25 m/s: the bank
+    stays within the 35 deg limit (it reached 40.4 deg before the commanded bank was
+    clipped), the airspeed within 0.5 m/s of the command."""
+    roll, speed = _fly_courses(SUAV, 25.0, 300.0, wind, (170.0, -10.0), 200)
     assert max(np.abs(roll)) <= 35.0
     assert max(np.abs(roll)) > 30.0  # (the turn did bank hard)
     assert np.all(np.abs(np.array(speed) - 25.0) < 0.5)
@@ -74,20 +83,8 @@ def test_mav_holds_its_bank_limit_through_course_reversals(wind):
     """Three 180 deg course reversals at 17 m/s, the course loop saturated: the flying wing's
     bank stays inside its 40 deg limit (its proportional roll loop holds about 1.5 deg past
     the command in a steady turn: 41.5 deg, and 42.6 deg in the demo, before the command was
-    kept 2.5 deg inside the limit), and the turns do bank hard."""
-    veh = load_vehicle(MAV)
-    tr = trim_level(veh, 17.0, 70.0)
-    y0 = state_for(tr.airspeed_m_s, 70.0, tr.alpha_rad, tr.beta_rad, tr.roll_rad, yaw=0.0,
-                   pos_enu=np.array([0.0, 0.0, 70.0]))
-    w = np.array(wind)
-    y0[3:6] += w
-    sim = Simulation(Fleet.of(veh, 1), y0[None], [tr],
-                     wind_fn=lambda t, p: np.broadcast_to(w, (len(p), 3)).copy())
-    roll = []
-    for k in range(600):
-        course = math.radians((170.0, -10.0, 170.0)[k // 200])
-        sim.advance(Commands.hold(1, 70.0, course, 17.0), 10)
-        roll.append(math.degrees(flight_vars(sim.y, sim.air()).roll[0]))
+    kept 3.5 deg inside the limit), and the turns do bank hard."""
+    roll, _speed = _fly_courses(MAV, 17.0, 70.0, wind, (170.0, -10.0, 170.0), 200)
     assert max(np.abs(roll)) <= 40.0
     assert max(np.abs(roll)) > 37.0
 

@@ -150,24 +150,32 @@ def test_battery_out_ends_a_mav(world, tmp_path):
     assert traj["battery_frac"][-1, 1] == 0.0
 
 
-def test_a_free_mav_short_of_battery_flies_home_and_is_recovered(world, tmp_path):
+def _fly_free_mav(world: Path, tmp: Path, endurance_s: float, home_xy: tuple[float, float],
+                  **edits: str):
+    """The test mission with one MAV of ``endurance_s``, recovery at ``home_xy`` (reserve
+    20 s), released at once with no task and flown until it stops flying (at most 150 s):
+    ``(loop, the MAV, its distance from home at the release, m)``."""
     from counter_cli.mission.stage import prepare
 
-    # every message lost: no task ever reaches the MAV, so it stays free
-    m = mission(tmp_path, **{"endurance_s = 1200.0": "endurance_s = 120.0",
-                             "loss_probability = 0.02": "loss_probability = 1.0",
-                             "[comms]": "[recovery]\npoint_m = [500.0, -300.0]\n"
-                                        "reserve_s = 20.0\n\n[comms]"})
+    m = mission(tmp, **{"endurance_s = 1200.0": f"endurance_s = {endurance_s}",
+                        "[comms]": f"[recovery]\npoint_m = [{home_xy[0]}, {home_xy[1]}]\n"
+                                   "reserve_s = 20.0\n\n[comms]", **edits})
     loop = prepare(m, world / "city.glb", world / "roads.geojson", None,
                    world / "targets.geojson", 1, 150.0)
     mav, suav = loop.agents[1], loop.agents[0]
     loop._release(mav, suav)  # released with no task: free
-    home = np.array([500.0, -300.0])
-    d0 = float(np.hypot(*(loop.sim.y[mav.row, :2] - home)))
+    d0 = float(np.hypot(*(loop.sim.y[mav.row, :2] - np.array(home_xy))))
     for _ in range(1500):
         loop.step()
         if loop.phase[mav.row] != rf.PHASES.index("flying"):
             break
+    return loop, mav, d0
+
+
+def test_a_free_mav_short_of_battery_flies_home_and_is_recovered(world, tmp_path):
+    # every message lost: no task ever reaches the MAV, so it stays free
+    loop, mav, d0 = _fly_free_mav(world, tmp_path, 120.0, (500.0, -300.0),
+                                  **{"loss_probability = 0.02": "loss_probability = 1.0"})
     ev = {e["type"]: e for e in loop.events if e.get("vehicle") == "MAV-1"}
     start, done = ev["recovery_started"], ev["recovered"]
     # it turned home when the battery held the flight there plus the reserve, not before
@@ -229,16 +237,23 @@ def test_summary_is_json_with_the_promised_keys(identified):
         assert key in doc
 
 
-def test_wide_area_search_classifies_attacks_and_verifies(world, tmp_path):
+def wide_area_mission(tmp: Path) -> Path:
+    """assets/missions/wide_area_search.toml over the test world: one lane over the target,
+    two munitions, attacks that always kill, still air (as :func:`mission` has)."""
     text = (ROOT / "assets/missions/wide_area_search.toml").read_text()
     text = text.replace('"../', f'"{ROOT}/assets/')
     text = text.replace('pattern = "serpentine"',
                         'pattern = "serpentine"\narea_m = [300.0, -700.0, 700.0, 100.0]')
     text = text.replace("count = 8 ", "count = 2 ")
     text = text.replace("kill_probability = 0.8", "kill_probability = 1.0")
-    text = text.replace('profile = "log"', 'profile = "none"')  # still air, as mission() has
-    m = tmp_path / "was.toml"
+    text = text.replace('profile = "log"', 'profile = "none"')
+    m = tmp / "was.toml"
     m.write_text(text)
+    return m
+
+
+def test_wide_area_search_classifies_attacks_and_verifies(world, tmp_path):
+    m = wide_area_mission(tmp_path)
     out = tmp_path / "run"
     summary = run_mission(mission=m, city=world / "city.glb", roads=world / "roads.geojson",
                           targets=world / "targets.geojson", output=out, seed=1,
@@ -409,19 +424,7 @@ def test_a_free_mav_with_the_battery_for_no_target_recovers_at_once(world, tmp_p
     """Issue #18.4's "or else recovers": once the target is designated and the MAV's battery
     cannot take it there, through a pass and home, its owner tells it to recover; it turns
     home then (reason given), well before its reserve alone would have sent it."""
-    from counter_cli.mission.stage import prepare
-
-    m = mission(tmp_path, **{"endurance_s = 1200.0": "endurance_s = 75.0",
-                             "[comms]": "[recovery]\npoint_m = [500.0, -700.0]\n"
-                                        "reserve_s = 20.0\n\n[comms]"})
-    loop = prepare(m, world / "city.glb", world / "roads.geojson", None,
-                   world / "targets.geojson", 1, 150.0)
-    mav, suav = loop.agents[1], loop.agents[0]
-    loop._release(mav, suav)  # released with no task: free
-    for _ in range(1500):
-        loop.step()
-        if loop.phase[mav.row] != rf.PHASES.index("flying"):
-            break
+    loop, mav, _d0 = _fly_free_mav(world, tmp_path, 75.0, (500.0, -700.0))
     ev = [e for e in loop.events if e.get("vehicle") == "MAV-1"]
     start = next(e for e in ev if e["type"] == "recovery_started")
     assert start.get("reason") == "no target within its battery"

@@ -14,7 +14,7 @@ from counter_cli.mission import runfiles as rf
 from counter_cli.mission.stage import run_mission
 from counter_cli.mission.threats import Threats, threat_generator
 from counter_cli.targets.model import TargetSet
-from tests.mission.test_loop import ROOT, TARGET, events, run
+from tests.mission.test_loop import TARGET, events, run, wide_area_mission
 from tests.mission_world import build_world
 
 APPEAR_S = 30.0  # after the SUAV's first pass over the target (designated at 5.4 s without)
@@ -193,19 +193,6 @@ def test_a_threat_destroys_a_vehicle_in_its_radius_and_the_recording_shows_it(wo
     assert ents["/world/threat_kills"]["t"].tolist() == [e["t_s"] for e in dead[:2]]
 
 
-def _wide_area(tmp: Path) -> Path:
-    text = (ROOT / "assets/missions/wide_area_search.toml").read_text()
-    text = text.replace('"../', f'"{ROOT}/assets/')
-    text = text.replace('pattern = "serpentine"',
-                        'pattern = "serpentine"\narea_m = [300.0, -700.0, 700.0, 100.0]')
-    text = text.replace("count = 8 ", "count = 2 ")
-    text = text.replace("kill_probability = 0.8", "kill_probability = 1.0")
-    text = text.replace('profile = "log"', 'profile = "none"')
-    m = tmp / "was.toml"
-    m.write_text(text)
-    return m
-
-
 def test_attacking_a_threat_removes_it_and_later_vehicles_survive(world, tmp_path):
     """Wide-area search with the target a threat of 160 m (slant: 56 m around it at the
     munitions' 150 m) and 0.01 per second: the classifier survives its passes (seed 2), the
@@ -213,7 +200,7 @@ def test_attacking_a_threat_removes_it_and_later_vehicles_survive(world, tmp_pat
     radius afterwards unharmed."""
     w = _world_with(tmp_path, world, lethal_radius_m=160.0, kill_probability_per_s=0.01)
     out = tmp_path / "run"
-    summary = run_mission(mission=_wide_area(tmp_path), city=w / "city.glb",
+    summary = run_mission(mission=wide_area_mission(tmp_path), city=w / "city.glb",
                           roads=w / "roads.geojson", targets=w / "targets.geojson", output=out,
                           seed=2, duration_s=300.0, recording=False)
     ev = events(out)
@@ -339,7 +326,7 @@ def test_the_core_with_threats_gives_the_python_run(world, tmp_path, mission_kin
         m, seed, seconds, kinds = mission(tmp_path, mavs=2), 1, 120.0, {"destroyed"}
     else:
         w = _world_with(tmp_path, world, lethal_radius_m=160.0, kill_probability_per_s=0.01)
-        m, seed, seconds, kinds = _wide_area(tmp_path), 2, 260.0, {"threat_removed"}
+        m, seed, seconds, kinds = wide_area_mission(tmp_path), 2, 260.0, {"threat_removed"}
     runs, taken = [], [0]
     for core in (True, False):
         loop = prepare(m, w / "city.glb", w / "roads.geojson", None, w / "targets.geojson",
